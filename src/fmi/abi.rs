@@ -1,0 +1,1312 @@
+//! The C boundary. Every exported function is a few lines between one shared prologue
+//! ([`call`]: panic guard, instance pointer check, allowed-states mask) and epilogue
+//! (status mapping and logging). [`export_fmi2!`] stamps out the `extern "C"` symbols
+//! for one model and checks each signature against the standard header's function type.
+//!
+//! Architecture invariants: no panic unwinds out of an exported function (each runs in
+//! `catch_unwind`; a panic becomes fmi2Fatal with a log line); every pointer is checked
+//! before use; a refused call changes nothing.
+
+use std::ffi::{c_char, CStr, CString};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::ptr;
+
+use fmi_sys::fmi2::*;
+
+use super::logger::{self, Logger};
+use super::state::{self, Mask};
+use super::vars::BaseType;
+use super::{CallError, CallResult, FmuState, Instance, Model, Status};
+
+/// The status code for a [`Status`].
+pub fn status_code(s: Status) -> fmi2Status {
+    match s {
+        Status::Ok => fmi2Status_fmi2OK,
+        Status::Warning => fmi2Status_fmi2Warning,
+        Status::Discard => fmi2Status_fmi2Discard,
+        Status::Error => fmi2Status_fmi2Error,
+        Status::Fatal => fmi2Status_fmi2Fatal,
+    }
+}
+
+fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".into()
+    }
+}
+
+/// Logs a failed call under the category its status belongs to.
+fn report<M: Model>(inst: &Instance<M>, e: &CallError) {
+    let category = match e.status {
+        Status::Error | Status::Fatal => logger::ERROR,
+        _ => logger::WARNING,
+    };
+    inst.logger.log(
+        status_code(e.status),
+        category,
+        format_args!("{}", e.message),
+    );
+}
+
+/// The shared prologue and epilogue of every function that takes an instance.
+///
+/// # Safety
+/// `c` must be NULL or a pointer returned by this model's fmi2Instantiate and not yet freed.
+pub unsafe fn call<M: Model>(
+    c: fmi2Component,
+    function: &'static str,
+    allowed: Mask,
+    body: impl FnOnce(&mut Instance<M>) -> CallResult,
+) -> fmi2Status {
+    if c.is_null() {
+        return fmi2Status_fmi2Error;
+    }
+    let raw = c as *mut Instance<M>;
+    // SAFETY: non-NULL and, by the caller's contract, an instance of ours.
+    let inst = unsafe { &mut *raw };
+    if !inst.is_valid() {
+        return fmi2Status_fmi2Error;
+    }
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        if !allowed.contains(inst.state()) {
+            let e = CallError {
+                status: Status::Error,
+                message: format!(
+                    "{function} may not be called in state {}",
+                    inst.state().name()
+                ),
+            };
+            report(inst, &e);
+            return fmi2Status_fmi2Error;
+        }
+        match body(inst) {
+            Ok(()) => fmi2Status_fmi2OK,
+            Err(e) => {
+                report(inst, &e);
+                status_code(e.status)
+            }
+        }
+    }));
+    match result {
+        Ok(s) => s,
+        Err(p) => {
+            // SAFETY: the closure's borrow has ended; the memory is still ours.
+            let inst = unsafe { &mut *raw };
+            inst.set_fatal();
+            inst.logger.log(
+                fmi2Status_fmi2Fatal,
+                logger::ERROR,
+                format_args!("{function}: internal error (panic): {}", panic_text(&*p)),
+            );
+            fmi2Status_fmi2Fatal
+        }
+    }
+}
+
+/// Logs a call with its arguments under logCalls (formats only when the category is on).
+macro_rules! trace {
+    ($inst:expr, $($arg:tt)*) => {
+        if $inst.logger.enabled($crate::fmi::logger::CALLS) {
+            $inst.logger.log(
+                ::fmi_sys::fmi2::fmi2Status_fmi2OK,
+                $crate::fmi::logger::CALLS,
+                format_args!($($arg)*),
+            );
+        }
+    };
+}
+
+fn arg_error(message: String) -> CallError {
+    CallError {
+        status: Status::Error,
+        message,
+    }
+}
+
+/// A slice from a C array, refusing NULL when the length is not zero.
+///
+/// # Safety
+/// When non-NULL, `p` must point to `n` readable elements.
+unsafe fn slice<'a, T>(p: *const T, n: usize, function: &str, name: &str) -> CallResult<&'a [T]> {
+    if n == 0 {
+        Ok(&[])
+    } else if p.is_null() {
+        Err(arg_error(format!(
+            "{function}: {name} is NULL but nvr = {n}"
+        )))
+    } else {
+        // SAFETY: checked non-NULL; the caller guarantees n elements.
+        Ok(unsafe { std::slice::from_raw_parts(p, n) })
+    }
+}
+
+/// A mutable slice from a C array, refusing NULL when the length is not zero.
+///
+/// # Safety
+/// When non-NULL, `p` must point to `n` writable elements.
+unsafe fn slice_mut<'a, T>(
+    p: *mut T,
+    n: usize,
+    function: &str,
+    name: &str,
+) -> CallResult<&'a mut [T]> {
+    if n == 0 {
+        Ok(&mut [])
+    } else if p.is_null() {
+        Err(arg_error(format!(
+            "{function}: {name} is NULL but nvr = {n}"
+        )))
+    } else {
+        // SAFETY: checked non-NULL; the caller guarantees n elements.
+        Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
+    }
+}
+
+/// Writes through an out-pointer, refusing NULL.
+///
+/// # Safety
+/// When non-NULL, `p` must be writable.
+unsafe fn write_out<T>(p: *mut T, v: T, function: &str, name: &str) -> CallResult {
+    if p.is_null() {
+        return Err(arg_error(format!("{function}: {name} is NULL")));
+    }
+    // SAFETY: checked non-NULL.
+    unsafe { p.write(v) };
+    Ok(())
+}
+
+/// fmi2GetTypesPlatform
+pub fn get_types_platform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+/// fmi2GetVersion
+pub fn get_version() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+/// fmi2Instantiate: NULL (with a log line when there is a logger) on any refusal.
+///
+/// # Safety
+/// Pointers as the standard describes; any of them may be NULL.
+pub unsafe fn instantiate<M: Model>(
+    instance_name: fmi2String,
+    fmu_type: fmi2Type,
+    guid: fmi2String,
+    resource_location: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    logging_on: fmi2Boolean,
+) -> fmi2Component {
+    let r = catch_unwind(AssertUnwindSafe(|| {
+        if functions.is_null() {
+            return ptr::null_mut();
+        }
+        // SAFETY: non-NULL, points to the importer's callback struct.
+        let f = unsafe { &*functions };
+        let name = if instance_name.is_null() {
+            CString::default()
+        } else {
+            // SAFETY: non-NULL C string from the importer.
+            unsafe { CStr::from_ptr(instance_name) }.to_owned()
+        };
+        let log = Logger::new(
+            f.logger,
+            f.componentEnvironment,
+            name,
+            M::LOG_CATEGORIES,
+            logging_on != 0,
+        );
+        let refuse = |msg: String| {
+            log.log(
+                fmi2Status_fmi2Error,
+                logger::ERROR,
+                format_args!("fmi2Instantiate: {msg}"),
+            );
+            ptr::null_mut()
+        };
+        if fmu_type != fmi2Type_fmi2CoSimulation {
+            return refuse(format!(
+                "fmuType = {fmu_type} is not supported: {} is a Co-Simulation FMU (fmuType must be fmi2CoSimulation = 1)",
+                M::MODEL_IDENTIFIER
+            ));
+        }
+        if guid.is_null() {
+            return refuse(format!("fmuGUID is NULL; this FMU's GUID is {}", M::GUID));
+        }
+        // SAFETY: non-NULL C string from the importer.
+        let given = unsafe { CStr::from_ptr(guid) }.to_string_lossy();
+        if given != M::GUID {
+            return refuse(format!(
+                "fmuGUID {given} does not match this FMU's GUID {}: the modelDescription.xml and the binary come from different builds",
+                M::GUID
+            ));
+        }
+        if log.enabled(logger::CALLS) {
+            let location = if resource_location.is_null() {
+                None
+            } else {
+                // SAFETY: non-NULL C string from the importer.
+                Some(unsafe { CStr::from_ptr(resource_location) }.to_string_lossy())
+            };
+            let path = location.as_deref().and_then(super::uri::file_uri_to_path);
+            log.log(
+                fmi2Status_fmi2OK,
+                logger::CALLS,
+                format_args!(
+                    "fmi2Instantiate(fmuType=fmi2CoSimulation, fmuResourceLocation={location:?} -> {path:?}, loggingOn={logging_on})"
+                ),
+            );
+        }
+        Box::into_raw(Box::new(Instance::<M>::new(log))) as fmi2Component
+    }));
+    r.unwrap_or(ptr::null_mut())
+}
+
+/// fmi2FreeInstance: from any state; NULL is ignored.
+///
+/// # Safety
+/// `c` must be NULL or a live instance of this model.
+pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
+    if c.is_null() {
+        return;
+    }
+    let raw = c as *mut Instance<M>;
+    // SAFETY: non-NULL instance pointer of ours (caller's contract); checked by magic.
+    let _ = catch_unwind(AssertUnwindSafe(|| unsafe {
+        if (*raw).is_valid() {
+            trace!(&*raw, "fmi2FreeInstance()");
+            (*raw).invalidate();
+            drop(Box::from_raw(raw));
+        }
+    }));
+}
+
+/// fmi2SetDebugLogging
+///
+/// # Safety
+/// `categories` must be NULL or point to `n` C strings.
+pub unsafe fn set_debug_logging<M: Model>(
+    c: fmi2Component,
+    on: fmi2Boolean,
+    n: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2SetDebugLogging", state::SET_DEBUG_LOGGING, |inst| {
+            let cats = slice(categories, n, "fmi2SetDebugLogging", "categories")?;
+            let mut names = Vec::with_capacity(n);
+            for (i, &p) in cats.iter().enumerate() {
+                if p.is_null() {
+                    return Err(arg_error(format!(
+                        "fmi2SetDebugLogging: categories[{i}] is NULL"
+                    )));
+                }
+                names.push(CStr::from_ptr(p));
+            }
+            inst.logger
+                .set_debug_logging(on != 0, &names)
+                .map_err(|m| arg_error(format!("fmi2SetDebugLogging: {m}")))?;
+            trace!(
+                inst,
+                "fmi2SetDebugLogging(loggingOn={on}, categories={names:?})"
+            );
+            Ok(())
+        })
+    }
+}
+
+/// fmi2SetupExperiment
+///
+/// # Safety
+/// `c` as for [`call`].
+pub unsafe fn setup_experiment<M: Model>(
+    c: fmi2Component,
+    tolerance_defined: fmi2Boolean,
+    tolerance: fmi2Real,
+    start_time: fmi2Real,
+    stop_time_defined: fmi2Boolean,
+    stop_time: fmi2Real,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2SetupExperiment", state::SETUP_EXPERIMENT, |inst| {
+            trace!(inst, "fmi2SetupExperiment(toleranceDefined={tolerance_defined}, tolerance={tolerance}, startTime={start_time}, stopTimeDefined={stop_time_defined}, stopTime={stop_time})");
+            inst.setup_experiment(
+                (tolerance_defined != 0).then_some(tolerance),
+                start_time,
+                (stop_time_defined != 0).then_some(stop_time),
+            )
+            .map_err(|e| arg_error(format!("fmi2SetupExperiment: {}", e.message)))
+        })
+    }
+}
+
+/// A function of one instance argument whose body is an [`Instance`] method.
+macro_rules! simple {
+    ($(#[$doc:meta])* $fn:ident, $name:literal, $mask:expr, $method:ident) => {
+        $(#[$doc])*
+        ///
+        /// # Safety
+        /// `c` as for [`call`].
+        pub unsafe fn $fn<M: Model>(c: fmi2Component) -> fmi2Status {
+            unsafe {
+                call::<M>(c, $name, $mask, |inst| {
+                    trace!(inst, concat!($name, "()"));
+                    inst.$method().map_err(|e| arg_error(format!(concat!($name, ": {}"), e.message)))
+                })
+            }
+        }
+    };
+}
+
+simple!(
+    /// fmi2EnterInitializationMode
+    enter_initialization_mode, "fmi2EnterInitializationMode", state::ENTER_INITIALIZATION_MODE, enter_initialization_mode);
+simple!(
+    /// fmi2ExitInitializationMode
+    exit_initialization_mode, "fmi2ExitInitializationMode", state::EXIT_INITIALIZATION_MODE, exit_initialization_mode);
+simple!(
+    /// fmi2Terminate
+    terminate, "fmi2Terminate", state::TERMINATE, terminate);
+simple!(
+    /// fmi2Reset
+    reset, "fmi2Reset", state::RESET, reset);
+
+/// fmi2GetReal
+///
+/// # Safety
+/// Arrays of `nvr` elements, or NULL with `nvr == 0`.
+pub unsafe fn get_real<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2GetReal", state::GET_VALUES, |inst| {
+            let vrs = slice(vr, nvr, "fmi2GetReal", "vr")?;
+            let out = slice_mut(value, nvr, "fmi2GetReal", "value")?;
+            inst.get_real(vrs, out)
+        })
+    }
+}
+
+/// fmi2GetInteger
+///
+/// # Safety
+/// Arrays of `nvr` elements, or NULL with `nvr == 0`.
+pub unsafe fn get_integer<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2GetInteger", state::GET_VALUES, |inst| {
+            let vrs = slice(vr, nvr, "fmi2GetInteger", "vr")?;
+            let out = slice_mut(value, nvr, "fmi2GetInteger", "value")?;
+            inst.get_integer(vrs, out)
+        })
+    }
+}
+
+/// fmi2SetReal
+///
+/// # Safety
+/// Arrays of `nvr` elements, or NULL with `nvr == 0`.
+pub unsafe fn set_real<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2SetReal", state::SET_VALUES, |inst| {
+            let vrs = slice(vr, nvr, "fmi2SetReal", "vr")?;
+            let vals = slice(value, nvr, "fmi2SetReal", "value")?;
+            trace!(inst, "fmi2SetReal(vr={vrs:?}, value={vals:?})");
+            inst.set_real(vrs, vals)
+        })
+    }
+}
+
+/// fmi2SetInteger
+///
+/// # Safety
+/// Arrays of `nvr` elements, or NULL with `nvr == 0`.
+pub unsafe fn set_integer<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Integer,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2SetInteger", state::SET_VALUES, |inst| {
+            let vrs = slice(vr, nvr, "fmi2SetInteger", "vr")?;
+            let vals = slice(value, nvr, "fmi2SetInteger", "value")?;
+            trace!(inst, "fmi2SetInteger(vr={vrs:?}, value={vals:?})");
+            inst.set_integer(vrs, vals)
+        })
+    }
+}
+
+/// fmi2GetBoolean, fmi2GetString, fmi2SetBoolean, fmi2SetString: the models have no
+/// such variables, so these check their arguments and refuse every value reference.
+///
+/// # Safety
+/// `vr` an array of `nvr` elements, or NULL with `nvr == 0`; `values` likewise.
+pub unsafe fn no_such_variables<M: Model, T>(
+    c: fmi2Component,
+    function: &'static str,
+    mask: Mask,
+    base_type: BaseType,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    values: *const T,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, function, mask, |inst| {
+            let vrs = slice(vr, nvr, function, "vr")?;
+            slice(values, nvr, function, "value")?;
+            inst.no_variables_of(base_type, vrs, function)
+        })
+    }
+}
+
+/// fmi2DoStep
+///
+/// # Safety
+/// `c` as for [`call`].
+pub unsafe fn do_step<M: Model>(
+    c: fmi2Component,
+    current: fmi2Real,
+    h: fmi2Real,
+    _no_set_prior: fmi2Boolean,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2DoStep", state::DO_STEP, |inst| {
+            trace!(
+                inst,
+                "fmi2DoStep(currentCommunicationPoint={current}, communicationStepSize={h})"
+            );
+            inst.do_step(current, h)
+        })
+    }
+}
+
+/// fmi2CancelStep: steps are synchronous, so there is never a step to cancel; the
+/// state mask (StepInProgress only) refuses every call.
+///
+/// # Safety
+/// `c` as for [`call`].
+pub unsafe fn cancel_step<M: Model>(c: fmi2Component) -> fmi2Status {
+    unsafe { call::<M>(c, "fmi2CancelStep", state::CANCEL_STEP, |_| Ok(())) }
+}
+
+fn discard(message: String) -> CallError {
+    CallError {
+        status: Status::Discard,
+        message,
+    }
+}
+
+/// fmi2GetStatus: no step is ever pending, so no status kind applies.
+///
+/// # Safety
+/// `c` as for [`call`]; `value` writable.
+pub unsafe fn get_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Status,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2GetStatus", state::GET_STATUS, |_| {
+            if value.is_null() {
+                return Err(arg_error("fmi2GetStatus: value is NULL".into()));
+            }
+            Err(discard(format!(
+                "fmi2GetStatus: status kind {kind} is not available: fmi2DoStep never returns fmi2Pending"
+            )))
+        })
+    }
+}
+
+/// fmi2GetRealStatus: fmi2LastSuccessfulTime.
+///
+/// # Safety
+/// `c` as for [`call`]; `value` writable.
+pub unsafe fn get_real_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2GetRealStatus", state::GET_STATUS, |inst| {
+            if kind != fmi2StatusKind_fmi2LastSuccessfulTime {
+                return Err(discard(format!(
+                    "fmi2GetRealStatus: status kind {kind} is not available; only fmi2LastSuccessfulTime ({}) is",
+                    fmi2StatusKind_fmi2LastSuccessfulTime
+                )));
+            }
+            write_out(
+                value,
+                inst.last_successful_time(),
+                "fmi2GetRealStatus",
+                "value",
+            )
+        })
+    }
+}
+
+/// fmi2GetIntegerStatus: no integer status kind exists in FMI 2.0.
+///
+/// # Safety
+/// `c` as for [`call`].
+pub unsafe fn get_integer_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    _value: *mut fmi2Integer,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2GetIntegerStatus", state::GET_STATUS, |_| {
+            Err(discard(format!(
+                "fmi2GetIntegerStatus: status kind {kind} is not available"
+            )))
+        })
+    }
+}
+
+/// fmi2GetBooleanStatus: fmi2Terminated (the FMU never asks to end the run).
+///
+/// # Safety
+/// `c` as for [`call`]; `value` writable.
+pub unsafe fn get_boolean_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2GetBooleanStatus", state::GET_STATUS, |_| {
+            if kind != fmi2StatusKind_fmi2Terminated {
+                return Err(discard(format!(
+                    "fmi2GetBooleanStatus: status kind {kind} is not available; only fmi2Terminated ({}) is",
+                    fmi2StatusKind_fmi2Terminated
+                )));
+            }
+            write_out(
+                value,
+                fmi2False as fmi2Boolean,
+                "fmi2GetBooleanStatus",
+                "value",
+            )
+        })
+    }
+}
+
+/// fmi2GetStringStatus: no step is ever pending.
+///
+/// # Safety
+/// `c` as for [`call`].
+pub unsafe fn get_string_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    _value: *mut fmi2String,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2GetStringStatus", state::GET_STATUS, |_| {
+            Err(discard(format!(
+                "fmi2GetStringStatus: status kind {kind} is not available: fmi2DoStep never returns fmi2Pending"
+            )))
+        })
+    }
+}
+
+/// fmi2GetFMUstate: a new state, or the given one overwritten.
+///
+/// # Safety
+/// `s` writable; `*s` NULL or a state of this model.
+pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2GetFMUstate", state::FMU_STATE, |inst| {
+            trace!(inst, "fmi2GetFMUstate()");
+            if s.is_null() {
+                return Err(arg_error("fmi2GetFMUstate: FMUstate is NULL".into()));
+            }
+            let snapshot = inst.get_fmu_state();
+            let existing = *s as *mut FmuState<M>;
+            if existing.is_null() {
+                *s = Box::into_raw(Box::new(snapshot)) as fmi2FMUstate;
+            } else if (*existing).is_valid() {
+                (*existing).assign(snapshot);
+            } else {
+                return Err(arg_error(
+                    "fmi2GetFMUstate: *FMUstate is neither NULL nor a state of this FMU".into(),
+                ));
+            }
+            Ok(())
+        })
+    }
+}
+
+/// # Safety
+/// `s` NULL or a state of this model.
+unsafe fn state_ref<'a, M: Model>(s: fmi2FMUstate, function: &str) -> CallResult<&'a FmuState<M>> {
+    let p = s as *const FmuState<M>;
+    // SAFETY: non-NULL checked first; the caller's contract makes it a state of ours.
+    if p.is_null() || !unsafe { (*p).is_valid() } {
+        return Err(arg_error(format!(
+            "{function}: FMUstate is not a state made by this FMU"
+        )));
+    }
+    Ok(unsafe { &*p })
+}
+
+/// fmi2SetFMUstate
+///
+/// # Safety
+/// `s` a state of this model.
+pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2SetFMUstate", state::FMU_STATE, |inst| {
+            trace!(inst, "fmi2SetFMUstate()");
+            let st = state_ref::<M>(s, "fmi2SetFMUstate")?;
+            inst.set_fmu_state(st)
+        })
+    }
+}
+
+/// fmi2FreeFMUstate: frees `*s` and sets it to NULL; a NULL `*s` is a no-op.
+///
+/// # Safety
+/// `s` NULL or pointing to NULL or a state of this model.
+pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2FreeFMUstate", state::FMU_STATE, |inst| {
+            trace!(inst, "fmi2FreeFMUstate()");
+            if s.is_null() || (*s).is_null() {
+                return Ok(());
+            }
+            state_ref::<M>(*s, "fmi2FreeFMUstate")?;
+            let p = *s as *mut FmuState<M>;
+            (*p).invalidate();
+            drop(Box::from_raw(p));
+            *s = ptr::null_mut();
+            Ok(())
+        })
+    }
+}
+
+/// fmi2SerializedFMUstateSize
+///
+/// # Safety
+/// `s` a state of this model; `size` writable.
+pub unsafe fn serialized_fmu_state_size<M: Model>(
+    c: fmi2Component,
+    s: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2SerializedFMUstateSize", state::FMU_STATE, |_| {
+            let st = state_ref::<M>(s, "fmi2SerializedFMUstateSize")?;
+            write_out(
+                size,
+                st.serialize().len(),
+                "fmi2SerializedFMUstateSize",
+                "size",
+            )
+        })
+    }
+}
+
+/// fmi2SerializeFMUstate
+///
+/// # Safety
+/// `s` a state of this model; `bytes` writable for `size` bytes.
+pub unsafe fn serialize_fmu_state<M: Model>(
+    c: fmi2Component,
+    s: fmi2FMUstate,
+    bytes: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2SerializeFMUstate", state::FMU_STATE, |_| {
+            let st = state_ref::<M>(s, "fmi2SerializeFMUstate")?;
+            let data = st.serialize();
+            if size < data.len() {
+                return Err(arg_error(format!(
+                    "fmi2SerializeFMUstate: size = {size} is too small: the state needs {} bytes (fmi2SerializedFMUstateSize)",
+                    data.len()
+                )));
+            }
+            let out = slice_mut(
+                bytes as *mut u8,
+                data.len(),
+                "fmi2SerializeFMUstate",
+                "serializedState",
+            )?;
+            out.copy_from_slice(&data);
+            Ok(())
+        })
+    }
+}
+
+/// fmi2DeSerializeFMUstate: refuses truncated, corrupted, foreign or non-finite bytes
+/// without touching the instance or `*s`.
+///
+/// # Safety
+/// `bytes` readable for `size` bytes; `s` writable, `*s` NULL or a state of this model.
+pub unsafe fn deserialize_fmu_state<M: Model>(
+    c: fmi2Component,
+    bytes: *const fmi2Byte,
+    size: usize,
+    s: *mut fmi2FMUstate,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, "fmi2DeSerializeFMUstate", state::FMU_STATE, |_| {
+            if s.is_null() {
+                return Err(arg_error(
+                    "fmi2DeSerializeFMUstate: FMUstate is NULL".into(),
+                ));
+            }
+            let data = slice(
+                bytes as *const u8,
+                size,
+                "fmi2DeSerializeFMUstate",
+                "serializedState",
+            )?;
+            let st = FmuState::<M>::deserialize(data)
+                .map_err(|e| arg_error(format!("fmi2DeSerializeFMUstate: {e}")))?;
+            let existing = *s as *mut FmuState<M>;
+            if existing.is_null() {
+                *s = Box::into_raw(Box::new(st)) as fmi2FMUstate;
+            } else if (*existing).is_valid() {
+                (*existing).assign(st);
+            } else {
+                return Err(arg_error(
+                    "fmi2DeSerializeFMUstate: *FMUstate is neither NULL nor a state of this FMU"
+                        .into(),
+                ));
+            }
+            Ok(())
+        })
+    }
+}
+
+/// A function this FMU does not provide (Model Exchange, or a capability declared
+/// false): refuses with a log line naming it.
+///
+/// # Safety
+/// `c` as for [`call`].
+pub unsafe fn unsupported<M: Model>(
+    c: fmi2Component,
+    function: &'static str,
+    why: &'static str,
+) -> fmi2Status {
+    unsafe {
+        call::<M>(c, function, state::FREE_INSTANCE, |_| {
+            Err(arg_error(format!("{function} is not supported: {why}")))
+        })
+    }
+}
+
+/// Exports the complete FMI 2.0 API (every function of `fmi2Functions.h`) for one model,
+/// and checks each signature at compile time against the header's function type.
+#[macro_export]
+macro_rules! export_fmi2 {
+    ($model:ty) => {
+        mod fmi2_exports {
+            #![allow(non_snake_case, clippy::missing_safety_doc)]
+            use ::fmi_sys::fmi2::*;
+            use $crate::fmi::abi;
+            use $crate::fmi::state;
+            use $crate::fmi::vars::BaseType;
+            type Model = $model;
+            const ME: &str = "this FMU implements Co-Simulation only";
+
+            /// fmi2GetTypesPlatform
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetTypesPlatform() -> *const ::std::ffi::c_char {
+                abi::get_types_platform()
+            }
+            const _: fmi2GetTypesPlatformTYPE = Some(fmi2GetTypesPlatform);
+            /// fmi2GetVersion
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetVersion() -> *const ::std::ffi::c_char {
+                abi::get_version()
+            }
+            const _: fmi2GetVersionTYPE = Some(fmi2GetVersion);
+            /// fmi2SetDebugLogging
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetDebugLogging(
+                c: fmi2Component,
+                on: fmi2Boolean,
+                n: usize,
+                cats: *const fmi2String,
+            ) -> fmi2Status {
+                unsafe { abi::set_debug_logging::<Model>(c, on, n, cats) }
+            }
+            const _: fmi2SetDebugLoggingTYPE = Some(fmi2SetDebugLogging);
+            /// fmi2Instantiate
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2Instantiate(
+                name: fmi2String,
+                ty: fmi2Type,
+                guid: fmi2String,
+                res: fmi2String,
+                f: *const fmi2CallbackFunctions,
+                visible: fmi2Boolean,
+                logging: fmi2Boolean,
+            ) -> fmi2Component {
+                unsafe { abi::instantiate::<Model>(name, ty, guid, res, f, visible, logging) }
+            }
+            const _: fmi2InstantiateTYPE = Some(fmi2Instantiate);
+            /// fmi2FreeInstance
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+                unsafe { abi::free_instance::<Model>(c) }
+            }
+            const _: fmi2FreeInstanceTYPE = Some(fmi2FreeInstance);
+            /// fmi2SetupExperiment
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetupExperiment(
+                c: fmi2Component,
+                td: fmi2Boolean,
+                tol: fmi2Real,
+                start: fmi2Real,
+                sd: fmi2Boolean,
+                stop: fmi2Real,
+            ) -> fmi2Status {
+                unsafe { abi::setup_experiment::<Model>(c, td, tol, start, sd, stop) }
+            }
+            const _: fmi2SetupExperimentTYPE = Some(fmi2SetupExperiment);
+            /// fmi2EnterInitializationMode
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
+                unsafe { abi::enter_initialization_mode::<Model>(c) }
+            }
+            const _: fmi2EnterInitializationModeTYPE = Some(fmi2EnterInitializationMode);
+            /// fmi2ExitInitializationMode
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
+                unsafe { abi::exit_initialization_mode::<Model>(c) }
+            }
+            const _: fmi2ExitInitializationModeTYPE = Some(fmi2ExitInitializationMode);
+            /// fmi2Terminate
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
+                unsafe { abi::terminate::<Model>(c) }
+            }
+            const _: fmi2TerminateTYPE = Some(fmi2Terminate);
+            /// fmi2Reset
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
+                unsafe { abi::reset::<Model>(c) }
+            }
+            const _: fmi2ResetTYPE = Some(fmi2Reset);
+            /// fmi2GetReal
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetReal(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2Real,
+            ) -> fmi2Status {
+                unsafe { abi::get_real::<Model>(c, vr, n, v) }
+            }
+            const _: fmi2GetRealTYPE = Some(fmi2GetReal);
+            /// fmi2GetInteger
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetInteger(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2Integer,
+            ) -> fmi2Status {
+                unsafe { abi::get_integer::<Model>(c, vr, n, v) }
+            }
+            const _: fmi2GetIntegerTYPE = Some(fmi2GetInteger);
+            /// fmi2GetBoolean
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetBoolean(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                unsafe {
+                    abi::no_such_variables::<Model, _>(
+                        c,
+                        "fmi2GetBoolean",
+                        state::GET_VALUES,
+                        BaseType::Boolean,
+                        vr,
+                        n,
+                        v,
+                    )
+                }
+            }
+            const _: fmi2GetBooleanTYPE = Some(fmi2GetBoolean);
+            /// fmi2GetString
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetString(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *mut fmi2String,
+            ) -> fmi2Status {
+                unsafe {
+                    abi::no_such_variables::<Model, _>(
+                        c,
+                        "fmi2GetString",
+                        state::GET_VALUES,
+                        BaseType::String,
+                        vr,
+                        n,
+                        v,
+                    )
+                }
+            }
+            const _: fmi2GetStringTYPE = Some(fmi2GetString);
+            /// fmi2SetReal
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetReal(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2Real,
+            ) -> fmi2Status {
+                unsafe { abi::set_real::<Model>(c, vr, n, v) }
+            }
+            const _: fmi2SetRealTYPE = Some(fmi2SetReal);
+            /// fmi2SetInteger
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetInteger(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2Integer,
+            ) -> fmi2Status {
+                unsafe { abi::set_integer::<Model>(c, vr, n, v) }
+            }
+            const _: fmi2SetIntegerTYPE = Some(fmi2SetInteger);
+            /// fmi2SetBoolean
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetBoolean(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2Boolean,
+            ) -> fmi2Status {
+                unsafe {
+                    abi::no_such_variables::<Model, _>(
+                        c,
+                        "fmi2SetBoolean",
+                        state::SET_VALUES,
+                        BaseType::Boolean,
+                        vr,
+                        n,
+                        v,
+                    )
+                }
+            }
+            const _: fmi2SetBooleanTYPE = Some(fmi2SetBoolean);
+            /// fmi2SetString
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetString(
+                c: fmi2Component,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                v: *const fmi2String,
+            ) -> fmi2Status {
+                unsafe {
+                    abi::no_such_variables::<Model, _>(
+                        c,
+                        "fmi2SetString",
+                        state::SET_VALUES,
+                        BaseType::String,
+                        vr,
+                        n,
+                        v,
+                    )
+                }
+            }
+            const _: fmi2SetStringTYPE = Some(fmi2SetString);
+            /// fmi2GetFMUstate
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetFMUstate(
+                c: fmi2Component,
+                s: *mut fmi2FMUstate,
+            ) -> fmi2Status {
+                unsafe { abi::get_fmu_state::<Model>(c, s) }
+            }
+            const _: fmi2GetFMUstateTYPE = Some(fmi2GetFMUstate);
+            /// fmi2SetFMUstate
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetFMUstate(
+                c: fmi2Component,
+                s: fmi2FMUstate,
+            ) -> fmi2Status {
+                unsafe { abi::set_fmu_state::<Model>(c, s) }
+            }
+            const _: fmi2SetFMUstateTYPE = Some(fmi2SetFMUstate);
+            /// fmi2FreeFMUstate
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2FreeFMUstate(
+                c: fmi2Component,
+                s: *mut fmi2FMUstate,
+            ) -> fmi2Status {
+                unsafe { abi::free_fmu_state::<Model>(c, s) }
+            }
+            const _: fmi2FreeFMUstateTYPE = Some(fmi2FreeFMUstate);
+            /// fmi2SerializedFMUstateSize
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+                c: fmi2Component,
+                s: fmi2FMUstate,
+                size: *mut usize,
+            ) -> fmi2Status {
+                unsafe { abi::serialized_fmu_state_size::<Model>(c, s, size) }
+            }
+            const _: fmi2SerializedFMUstateSizeTYPE = Some(fmi2SerializedFMUstateSize);
+            /// fmi2SerializeFMUstate
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SerializeFMUstate(
+                c: fmi2Component,
+                s: fmi2FMUstate,
+                b: *mut fmi2Byte,
+                size: usize,
+            ) -> fmi2Status {
+                unsafe { abi::serialize_fmu_state::<Model>(c, s, b, size) }
+            }
+            const _: fmi2SerializeFMUstateTYPE = Some(fmi2SerializeFMUstate);
+            /// fmi2DeSerializeFMUstate
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+                c: fmi2Component,
+                b: *const fmi2Byte,
+                size: usize,
+                s: *mut fmi2FMUstate,
+            ) -> fmi2Status {
+                unsafe { abi::deserialize_fmu_state::<Model>(c, b, size, s) }
+            }
+            const _: fmi2DeSerializeFMUstateTYPE = Some(fmi2DeSerializeFMUstate);
+            /// fmi2GetDirectionalDerivative
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+                c: fmi2Component,
+                _u: *const fmi2ValueReference,
+                _nu: usize,
+                _k: *const fmi2ValueReference,
+                _nk: usize,
+                _dk: *const fmi2Real,
+                _du: *mut fmi2Real,
+            ) -> fmi2Status {
+                unsafe {
+                    abi::unsupported::<Model>(
+                        c,
+                        "fmi2GetDirectionalDerivative",
+                        "providesDirectionalDerivative is false",
+                    )
+                }
+            }
+            const _: fmi2GetDirectionalDerivativeTYPE = Some(fmi2GetDirectionalDerivative);
+            /// fmi2EnterEventMode (Model Exchange)
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
+                unsafe { abi::unsupported::<Model>(c, "fmi2EnterEventMode", ME) }
+            }
+            const _: fmi2EnterEventModeTYPE = Some(fmi2EnterEventMode);
+            /// fmi2NewDiscreteStates (Model Exchange)
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2NewDiscreteStates(
+                c: fmi2Component,
+                _e: *mut fmi2EventInfo,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<Model>(c, "fmi2NewDiscreteStates", ME) }
+            }
+            const _: fmi2NewDiscreteStatesTYPE = Some(fmi2NewDiscreteStates);
+            /// fmi2EnterContinuousTimeMode (Model Exchange)
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
+                unsafe { abi::unsupported::<Model>(c, "fmi2EnterContinuousTimeMode", ME) }
+            }
+            const _: fmi2EnterContinuousTimeModeTYPE = Some(fmi2EnterContinuousTimeMode);
+            /// fmi2CompletedIntegratorStep (Model Exchange)
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
+                c: fmi2Component,
+                _n: fmi2Boolean,
+                _e: *mut fmi2Boolean,
+                _t: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<Model>(c, "fmi2CompletedIntegratorStep", ME) }
+            }
+            const _: fmi2CompletedIntegratorStepTYPE = Some(fmi2CompletedIntegratorStep);
+            /// fmi2SetTime (Model Exchange)
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, _t: fmi2Real) -> fmi2Status {
+                unsafe { abi::unsupported::<Model>(c, "fmi2SetTime", ME) }
+            }
+            const _: fmi2SetTimeTYPE = Some(fmi2SetTime);
+            /// fmi2SetContinuousStates (Model Exchange)
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetContinuousStates(
+                c: fmi2Component,
+                _x: *const fmi2Real,
+                _n: usize,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<Model>(c, "fmi2SetContinuousStates", ME) }
+            }
+            const _: fmi2SetContinuousStatesTYPE = Some(fmi2SetContinuousStates);
+            /// fmi2GetDerivatives (Model Exchange)
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetDerivatives(
+                c: fmi2Component,
+                _d: *mut fmi2Real,
+                _n: usize,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<Model>(c, "fmi2GetDerivatives", ME) }
+            }
+            const _: fmi2GetDerivativesTYPE = Some(fmi2GetDerivatives);
+            /// fmi2GetEventIndicators (Model Exchange)
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetEventIndicators(
+                c: fmi2Component,
+                _e: *mut fmi2Real,
+                _n: usize,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<Model>(c, "fmi2GetEventIndicators", ME) }
+            }
+            const _: fmi2GetEventIndicatorsTYPE = Some(fmi2GetEventIndicators);
+            /// fmi2GetContinuousStates (Model Exchange)
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetContinuousStates(
+                c: fmi2Component,
+                _x: *mut fmi2Real,
+                _n: usize,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<Model>(c, "fmi2GetContinuousStates", ME) }
+            }
+            const _: fmi2GetContinuousStatesTYPE = Some(fmi2GetContinuousStates);
+            /// fmi2GetNominalsOfContinuousStates (Model Exchange)
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
+                c: fmi2Component,
+                _x: *mut fmi2Real,
+                _n: usize,
+            ) -> fmi2Status {
+                unsafe { abi::unsupported::<Model>(c, "fmi2GetNominalsOfContinuousStates", ME) }
+            }
+            const _: fmi2GetNominalsOfContinuousStatesTYPE =
+                Some(fmi2GetNominalsOfContinuousStates);
+            /// fmi2SetRealInputDerivatives
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+                c: fmi2Component,
+                _vr: *const fmi2ValueReference,
+                _n: usize,
+                _o: *const fmi2Integer,
+                _v: *const fmi2Real,
+            ) -> fmi2Status {
+                unsafe {
+                    abi::unsupported::<Model>(
+                        c,
+                        "fmi2SetRealInputDerivatives",
+                        "canInterpolateInputs is false",
+                    )
+                }
+            }
+            const _: fmi2SetRealInputDerivativesTYPE = Some(fmi2SetRealInputDerivatives);
+            /// fmi2GetRealOutputDerivatives
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+                c: fmi2Component,
+                _vr: *const fmi2ValueReference,
+                _n: usize,
+                _o: *const fmi2Integer,
+                _v: *mut fmi2Real,
+            ) -> fmi2Status {
+                unsafe {
+                    abi::unsupported::<Model>(
+                        c,
+                        "fmi2GetRealOutputDerivatives",
+                        "maxOutputDerivativeOrder is 0",
+                    )
+                }
+            }
+            const _: fmi2GetRealOutputDerivativesTYPE = Some(fmi2GetRealOutputDerivatives);
+            /// fmi2DoStep
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2DoStep(
+                c: fmi2Component,
+                t: fmi2Real,
+                h: fmi2Real,
+                n: fmi2Boolean,
+            ) -> fmi2Status {
+                unsafe { abi::do_step::<Model>(c, t, h, n) }
+            }
+            const _: fmi2DoStepTYPE = Some(fmi2DoStep);
+            /// fmi2CancelStep
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+                unsafe { abi::cancel_step::<Model>(c) }
+            }
+            const _: fmi2CancelStepTYPE = Some(fmi2CancelStep);
+            /// fmi2GetStatus
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetStatus(
+                c: fmi2Component,
+                k: fmi2StatusKind,
+                v: *mut fmi2Status,
+            ) -> fmi2Status {
+                unsafe { abi::get_status::<Model>(c, k, v) }
+            }
+            const _: fmi2GetStatusTYPE = Some(fmi2GetStatus);
+            /// fmi2GetRealStatus
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetRealStatus(
+                c: fmi2Component,
+                k: fmi2StatusKind,
+                v: *mut fmi2Real,
+            ) -> fmi2Status {
+                unsafe { abi::get_real_status::<Model>(c, k, v) }
+            }
+            const _: fmi2GetRealStatusTYPE = Some(fmi2GetRealStatus);
+            /// fmi2GetIntegerStatus
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetIntegerStatus(
+                c: fmi2Component,
+                k: fmi2StatusKind,
+                v: *mut fmi2Integer,
+            ) -> fmi2Status {
+                unsafe { abi::get_integer_status::<Model>(c, k, v) }
+            }
+            const _: fmi2GetIntegerStatusTYPE = Some(fmi2GetIntegerStatus);
+            /// fmi2GetBooleanStatus
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetBooleanStatus(
+                c: fmi2Component,
+                k: fmi2StatusKind,
+                v: *mut fmi2Boolean,
+            ) -> fmi2Status {
+                unsafe { abi::get_boolean_status::<Model>(c, k, v) }
+            }
+            const _: fmi2GetBooleanStatusTYPE = Some(fmi2GetBooleanStatus);
+            /// fmi2GetStringStatus
+            #[no_mangle]
+            pub unsafe extern "C" fn fmi2GetStringStatus(
+                c: fmi2Component,
+                k: fmi2StatusKind,
+                v: *mut fmi2String,
+            ) -> fmi2Status {
+                unsafe { abi::get_string_status::<Model>(c, k, v) }
+            }
+            const _: fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);
+        }
+        pub use fmi2_exports::*;
+    };
+}

@@ -1,0 +1,127 @@
+//! Logging through the importer's callback.
+//!
+//! Rules that importers depend on: the componentEnvironment goes back on every call; the
+//! category is never NULL (OMSimulator crashes on it); the text goes through `"%s"` because
+//! the callback is printf-style and a message may contain `%`; a NULL callback is fine.
+
+use std::ffi::{CStr, CString};
+use std::fmt;
+
+use fmi_sys::fmi2::{fmi2CallbackLogger, fmi2ComponentEnvironment, fmi2Status};
+
+/// The log categories every model declares, which the FMI layer itself writes to.
+pub const ERROR: &str = "logStatusError";
+/// Warnings and discards.
+pub const WARNING: &str = "logStatusWarning";
+/// The call trace.
+pub const CALLS: &str = "logCalls";
+/// Enables every category.
+pub const ALL: &str = "logAll";
+
+/// Where log messages go, and which categories are on.
+pub struct Logger {
+    callback: fmi2CallbackLogger,
+    environment: fmi2ComponentEnvironment,
+    instance_name: CString,
+    categories: &'static [&'static str],
+    enabled: u64,
+}
+
+impl Logger {
+    /// A logger for one instance. Errors and warnings are on from the start (so that a
+    /// failure is never silent); `logging_on` turns on every category.
+    pub fn new(
+        callback: fmi2CallbackLogger,
+        environment: fmi2ComponentEnvironment,
+        instance_name: CString,
+        categories: &'static [&'static str],
+        logging_on: bool,
+    ) -> Logger {
+        assert!(categories.len() <= 64, "at most 64 log categories");
+        let mut l = Logger {
+            callback,
+            environment,
+            instance_name,
+            categories,
+            enabled: 0,
+        };
+        if logging_on {
+            l.enabled = u64::MAX;
+        } else {
+            for c in [ERROR, WARNING] {
+                if let Some(i) = l.index(c) {
+                    l.enabled |= 1 << i;
+                }
+            }
+        }
+        l
+    }
+
+    fn index(&self, name: &str) -> Option<usize> {
+        self.categories.iter().position(|c| *c == name)
+    }
+
+    /// Whether messages of this category reach the callback.
+    pub fn enabled(&self, category: &str) -> bool {
+        if self.callback.is_none() {
+            return false;
+        }
+        let on = |n: &str| self.index(n).is_some_and(|i| self.enabled & (1 << i) != 0);
+        on(category) || on(ALL)
+    }
+
+    /// fmi2SetDebugLogging: with no categories, all are switched; otherwise each named one.
+    /// An unknown name changes nothing and is reported.
+    pub fn set_debug_logging(&mut self, on: bool, names: &[&CStr]) -> Result<(), String> {
+        let mut mask = 0u64;
+        if names.is_empty() {
+            mask = u64::MAX;
+        }
+        for n in names {
+            let n = n.to_string_lossy();
+            match self.index(&n) {
+                Some(i) => mask |= 1 << i,
+                None => {
+                    return Err(format!(
+                        "unknown log category \"{n}\"; the categories are {}",
+                        self.categories.join(", ")
+                    ))
+                }
+            }
+        }
+        if on {
+            self.enabled |= mask;
+        } else {
+            self.enabled &= !mask;
+        }
+        Ok(())
+    }
+
+    /// Sends a message if its category is on.
+    pub fn log(&self, status: fmi2Status, category: &str, args: fmt::Arguments) {
+        if !self.enabled(category) {
+            return;
+        }
+        let Some(cb) = self.callback else { return };
+        let text = fmt::format(args).replace('\0', "\\0");
+        let text = CString::new(text).unwrap_or_default();
+        let cat = CString::new(category).unwrap_or_default();
+        // SAFETY: the callback was supplied by the importer for exactly this use; every
+        // pointer passed is a valid NUL-terminated string that outlives the call.
+        unsafe {
+            cb(
+                self.environment,
+                self.instance_name.as_ptr(),
+                status,
+                cat.as_ptr(),
+                c"%s".as_ptr(),
+                text.as_ptr(),
+            )
+        };
+    }
+
+    /// The instance name, as given to fmi2Instantiate.
+    pub fn instance_name(&self) -> &CStr {
+        &self.instance_name
+    }
+}

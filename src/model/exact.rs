@@ -1,0 +1,174 @@
+//! The exact solver: the nonlinear equations (1)–(2) with the pure-rolling force
+//! eliminated (physics.md §1), integrated by DOP853.
+//!
+//! State y = (x1, v1, x, ẋ) with x = x2 − x1: x is millimetres while x1 and x2 grow to
+//! kilometres, and integrating x directly keeps its error independent of |x1|.
+
+use super::params::{Derived, Initial, Params};
+use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
+
+/// Scale of the relative displacement for error control [m]: the GPE response is of
+/// order millimetres for every plausible parameter set.
+pub const X_SCALE: f64 = 1e-3;
+
+/// The equations of motion at a given torque.
+pub struct Equations<'a> {
+    /// Parameters.
+    pub p: &'a Params,
+    /// Derived quantities of `p`.
+    pub d: &'a Derived,
+    /// Driving torque M [N m], constant over the call.
+    pub torque: f64,
+}
+
+impl Equations<'_> {
+    /// Accelerations (x1'', x2'') at state y = (x1, v1, x, ẋ).
+    pub fn accelerations(&self, y: &[f64; 4]) -> (f64, f64) {
+        let p = self.p;
+        let [x1, v1, x, xd] = *y;
+        let v2 = v1 + xd;
+        let x2 = x1 + x;
+        let coupling = p.s * x + p.k * xd;
+        // Drag opposes the motion: c·v|v| equals the paper's c·v² for v > 0.
+        let a1 = (coupling - p.c * v1 * v1.abs()) / p.m1;
+        let eccentric = p.m2 * p.e / (p.r * p.r) * v2 * v2 * (x2 / p.r).cos();
+        let a2 = (-coupling + eccentric + self.torque / p.r) / self.d.m2_eff;
+        (a1, a2)
+    }
+
+    /// Contact force F = M/R − Θ x2''/R² (pure rolling).
+    pub fn contact_force(&self, a2: f64) -> f64 {
+        self.torque / self.p.r - self.p.theta * a2 / (self.p.r * self.p.r)
+    }
+}
+
+impl OdeSystem<4> for Equations<'_> {
+    fn rhs(&self, _t: f64, y: &[f64; 4], dy: &mut [f64; 4]) {
+        let (a1, a2) = self.accelerations(y);
+        dy[0] = y[1];
+        dy[1] = a1;
+        dy[2] = y[3];
+        dy[3] = a2 - a1;
+    }
+}
+
+/// Every output of the model at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Outputs {
+    /// x = x2 − x1 [m].
+    pub x: f64,
+    /// ẋ [m/s].
+    pub x_dot: f64,
+    /// Contact force F [N].
+    pub f: f64,
+    /// Bogie position [m].
+    pub x1: f64,
+    /// Bogie speed [m/s].
+    pub v1: f64,
+    /// Wheelset position [m].
+    pub x2: f64,
+    /// Wheelset speed [m/s].
+    pub v2: f64,
+    /// Wheel angular speed v2/R [rad/s].
+    pub wheel_speed: f64,
+}
+
+/// The exact solver's state: plain data, copied whole into an FMU state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ExactSolver {
+    /// (x1, v1, x, ẋ).
+    pub y: [f64; 4],
+    /// Integrator memory (step size, counters).
+    pub integrator: Dop853,
+}
+
+/// Error control for (x1, v1, x, ẋ): x1 absolutely to rtol·R (its error is a wheel
+/// phase error), the rest relative with the natural scales of the problem.
+pub fn tolerance(p: &Params, d: &Derived, rtol: f64) -> Tolerance<4> {
+    Tolerance {
+        rtol,
+        nominal: [p.r, d.v_res, X_SCALE, X_SCALE * d.omega],
+        relative: [0.0, 1.0, 1.0, 1.0],
+    }
+}
+
+impl ExactSolver {
+    /// The solver at the initial state.
+    pub fn new(p: &Params, init: &Initial) -> Self {
+        let x2 = p.r * init.phi0;
+        ExactSolver {
+            y: [x2 - init.x0, init.v0, init.x0, init.xdot0],
+            integrator: Dop853::default(),
+        }
+    }
+
+    /// Advances from t to t_end at constant torque.
+    pub fn advance(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: f64,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        let eq = Equations { p, d, torque };
+        self.integrator
+            .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
+    }
+
+    /// The outputs at the current state and torque.
+    pub fn outputs(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
+        let eq = Equations { p, d, torque };
+        let (_, a2) = eq.accelerations(&self.y);
+        let [x1, v1, x, xd] = self.y;
+        Outputs {
+            x,
+            x_dot: xd,
+            f: eq.contact_force(a2),
+            x1,
+            v1,
+            x2: x1 + x,
+            v2: v1 + xd,
+            wheel_speed: (v1 + xd) / p.r,
+        }
+    }
+
+    /// Work counters.
+    pub fn stats(&self) -> Stats {
+        self.integrator.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn right_hand_side_by_hand() {
+        // Hand-computed balance of forces at one state, independent of the code's
+        // algebra: (x1, v1, x, ẋ) = (0.1, 10, 1e-3, 0.02), M = 1500.
+        let p = Params::default();
+        let d = p.derived();
+        let eq = Equations {
+            p: &p,
+            d: &d,
+            torque: 1500.0,
+        };
+        let y = [0.1, 10.0, 1e-3, 0.02];
+        let mut dy = [0.0; 4];
+        eq.rhs(0.0, &y, &mut dy);
+        let spring = 5.0e6 * 1e-3 + 1.0e4 * 0.02; // 5200 N
+        let a1 = (spring - 1.0 * 100.0) / 10_000.0;
+        let v2: f64 = 10.02;
+        let ecc = 1500.0 * 5e-4 / (0.43 * 0.43) * v2 * v2 * ((0.1 + 1e-3) / 0.43f64).cos();
+        let a2 = (-spring + ecc + 1500.0 / 0.43) / (1500.0 + 300.0 / (0.43 * 0.43));
+        assert_eq!(dy[0], 10.0);
+        assert!((dy[1] - a1).abs() < 1e-12);
+        assert_eq!(dy[2], 0.02);
+        assert!((dy[3] - (a2 - a1)).abs() < 1e-12);
+        // F from the rolling balance Θ x2''/R = M − F R.
+        let f = eq.contact_force(a2);
+        assert!((p.theta * a2 / p.r - (1500.0 - f * p.r)).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,9 @@
+//! The wheelset/bogie model: parameters, equations and solvers. Nothing here knows of
+//! FMI; the binding in `crate::wheelset` maps variables to these types.
+
+pub mod exact;
+pub mod params;
+pub mod rk;
+
+pub use exact::{ExactSolver, Outputs};
+pub use params::{Derived, Initial, Params};

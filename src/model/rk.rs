@@ -1,0 +1,366 @@
+//! An adaptive explicit Runge–Kutta integrator: Dormand & Prince's 8(5,3) pair (DOP853)
+//! with scipy's error norm and step control.
+//!
+//! Why our own and not an ODE crate: the FMU needs an integrator whose whole state is
+//! plain `Copy` data (FMU state get/set/serialize), that never allocates (fmi2DoStep's
+//! hot path), never panics, lands exactly on a given end time, and keeps its step-size
+//! history across calls. Fixed-size arrays (`[f64; N]`) give all of that in ~200 lines.
+
+#[path = "dop853_tableau.rs"]
+mod tableau;
+use tableau::{A, B, C, E3, E5};
+
+/// A system of ODEs y' = f(t, y) with N states.
+pub trait OdeSystem<const N: usize> {
+    /// Writes f(t, y) into `dy`.
+    fn rhs(&self, t: f64, y: &[f64; N], dy: &mut [f64; N]);
+}
+
+/// Counters of the work done, for benchmarks and the logSolver category.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stats {
+    /// Accepted steps.
+    pub steps: u64,
+    /// Rejected steps.
+    pub rejected: u64,
+    /// Right-hand-side evaluations.
+    pub rhs_evals: u64,
+}
+
+/// Error weights: component i is controlled to `rtol * (nominal[i] + relative[i]·|y_i|)`.
+/// `relative[i] = 0` makes the control absolute, for positions whose absolute error is
+/// what matters (a wheel angle x2/R of kilometres of track).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerance<const N: usize> {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Scale of each component (its units).
+    pub nominal: [f64; N],
+    /// 1 for a relative contribution of |y_i|, 0 for none.
+    pub relative: [f64; N],
+}
+
+/// Why integration stopped early. The state is left at the last accepted step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum IntegrationError {
+    /// The step size fell below what floating point can resolve at `t`.
+    StepSizeUnderflow {
+        /// Time of the last accepted step.
+        t: f64,
+        /// The step size that was too small.
+        h: f64,
+    },
+    /// The right-hand side or the solution became NaN or infinite.
+    NonFinite {
+        /// Time of the last accepted step.
+        t: f64,
+    },
+    /// More than [`MAX_STEPS_PER_CALL`] steps in one call (a stiff or runaway system).
+    TooManySteps {
+        /// Time of the last accepted step.
+        t: f64,
+    },
+}
+
+impl std::fmt::Display for IntegrationError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            IntegrationError::StepSizeUnderflow { t, h } => {
+                write!(f, "step size underflow (h = {h:e} at t = {t})")
+            }
+            IntegrationError::NonFinite { t } => {
+                write!(f, "the solution became non-finite after t = {t}")
+            }
+            IntegrationError::TooManySteps { t } => write!(
+                f,
+                "more than {MAX_STEPS_PER_CALL} internal steps in one communication step (stopped at t = {t}); the system may be stiff"
+            ),
+        }
+    }
+}
+
+/// The most internal steps one call may take.
+pub const MAX_STEPS_PER_CALL: u64 = 5_000_000;
+
+const SAFETY: f64 = 0.9;
+const MIN_FACTOR: f64 = 0.2;
+const MAX_FACTOR: f64 = 10.0;
+const ERROR_EXPONENT: f64 = -1.0 / 8.0;
+
+/// The integrator's memory between calls: the next step size and the work counters.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Dop853 {
+    /// Step size to try next; 0 means "choose one" (Hairer's initial-step heuristic).
+    pub h: f64,
+    /// Work done so far.
+    pub stats: Stats,
+}
+
+fn weights<const N: usize>(tol: &Tolerance<N>, y: &[f64; N], y_new: &[f64; N]) -> [f64; N] {
+    let mut w = [0.0; N];
+    for i in 0..N {
+        let mag = y[i].abs().max(y_new[i].abs());
+        w[i] = tol.rtol * (tol.nominal[i] + tol.relative[i] * mag);
+    }
+    w
+}
+
+fn rms<const N: usize>(v: &[f64; N], w: &[f64; N]) -> f64 {
+    let mut s = 0.0;
+    for i in 0..N {
+        let r = v[i] / w[i];
+        s += r * r;
+    }
+    (s / N as f64).sqrt()
+}
+
+impl Dop853 {
+    /// Hairer's heuristic for the first step (as in scipy's `select_initial_step`).
+    fn initial_step<const N: usize, S: OdeSystem<N>>(
+        &mut self,
+        sys: &S,
+        t: f64,
+        y: &[f64; N],
+        f0: &[f64; N],
+        tol: &Tolerance<N>,
+        span: f64,
+    ) -> f64 {
+        let w = weights(tol, y, y);
+        let d0 = rms(y, &w);
+        let d1 = rms(f0, &w);
+        let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+            1e-6
+        } else {
+            0.01 * d0 / d1
+        };
+        let h0 = h0.min(span);
+        let mut y1 = [0.0; N];
+        for i in 0..N {
+            y1[i] = y[i] + h0 * f0[i];
+        }
+        let mut f1 = [0.0; N];
+        sys.rhs(t + h0, &y1, &mut f1);
+        self.stats.rhs_evals += 1;
+        let mut df = [0.0; N];
+        for i in 0..N {
+            df[i] = f1[i] - f0[i];
+        }
+        let d2 = rms(&df, &w) / h0;
+        let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
+            (h0 * 1e-3).max(1e-6)
+        } else {
+            (0.01 / d1.max(d2)).powf(1.0 / 8.0)
+        };
+        (100.0 * h0).min(h1)
+    }
+
+    /// Advances (t, y) to exactly `t_end`. On error, (t, y) hold the last accepted step.
+    pub fn integrate<const N: usize, S: OdeSystem<N>>(
+        &mut self,
+        sys: &S,
+        t: &mut f64,
+        y: &mut [f64; N],
+        t_end: f64,
+        tol: &Tolerance<N>,
+    ) -> Result<(), IntegrationError> {
+        if !y.iter().all(|v| v.is_finite()) {
+            return Err(IntegrationError::NonFinite { t: *t });
+        }
+        if t_end <= *t {
+            return Ok(());
+        }
+        let mut k = [[0.0; N]; 12];
+        sys.rhs(*t, y, &mut k[0]);
+        self.stats.rhs_evals += 1;
+        if !self.h.is_finite() || self.h <= 0.0 {
+            self.h = self.initial_step(sys, *t, y, &k[0], tol, t_end - *t);
+        }
+        let mut steps = 0u64;
+        let mut last_non_finite = false;
+        while *t < t_end {
+            if steps >= MAX_STEPS_PER_CALL {
+                return Err(IntegrationError::TooManySteps { t: *t });
+            }
+            let remaining = t_end - *t;
+            let mut h = self.h;
+            // Take the remainder in one step when it is (nearly) within reach, so the
+            // solver lands exactly on t_end without a sliver step.
+            let clipped = *t + 1.01 * h >= t_end;
+            if clipped {
+                h = remaining;
+            }
+            if h <= 16.0 * f64::EPSILON * t.abs().max(1.0) && !clipped {
+                return Err(if last_non_finite {
+                    IntegrationError::NonFinite { t: *t }
+                } else {
+                    IntegrationError::StepSizeUnderflow { t: *t, h }
+                });
+            }
+
+            // Stages 2..12.
+            for s in 1..12 {
+                let mut ys = *y;
+                for i in 0..N {
+                    let mut acc = 0.0;
+                    for (j, kj) in k.iter().enumerate().take(s) {
+                        acc += A[s][j] * kj[i];
+                    }
+                    ys[i] += h * acc;
+                }
+                let mut ks = [0.0; N];
+                sys.rhs(*t + C[s] * h, &ys, &mut ks);
+                k[s] = ks;
+            }
+            self.stats.rhs_evals += 11;
+            let mut y_new = *y;
+            let mut err5 = [0.0; N];
+            let mut err3 = [0.0; N];
+            for i in 0..N {
+                let (mut acc, mut e5, mut e3) = (0.0, 0.0, 0.0);
+                for j in 0..12 {
+                    acc += B[j] * k[j][i];
+                    e5 += E5[j] * k[j][i];
+                    e3 += E3[j] * k[j][i];
+                }
+                y_new[i] += h * acc;
+                err5[i] = h * e5;
+                err3[i] = h * e3;
+            }
+            let w = weights(tol, y, &y_new);
+            let e5 = rms(&err5, &w).powi(2);
+            let e3 = rms(&err3, &w).powi(2);
+            let err = if e5 == 0.0 && e3 == 0.0 {
+                0.0
+            } else {
+                e5 / (e5 + 0.01 * e3).sqrt()
+            };
+            let finite = err.is_finite() && y_new.iter().all(|v| v.is_finite());
+            last_non_finite = !finite;
+            if finite && err <= 1.0 {
+                let factor = if err == 0.0 {
+                    MAX_FACTOR
+                } else {
+                    (SAFETY * err.powf(ERROR_EXPONENT)).min(MAX_FACTOR)
+                };
+                let h_next = h * factor;
+                *t = if clipped { t_end } else { *t + h };
+                *y = y_new;
+                // A step shortened to land on t_end says nothing against the longer
+                // step the controller proposed: keep that one for the next call.
+                self.h = if clipped { h_next.max(self.h) } else { h_next };
+                // First same as last: f at the new point starts the next step.
+                sys.rhs(*t, y, &mut k[0]);
+                self.stats.rhs_evals += 1;
+                self.stats.steps += 1;
+                steps += 1;
+            } else {
+                let factor = if finite {
+                    (SAFETY * err.powf(ERROR_EXPONENT)).max(MIN_FACTOR)
+                } else {
+                    MIN_FACTOR
+                };
+                self.h = h * factor;
+                self.stats.rejected += 1;
+                if clipped && self.h < remaining * 1e-300 {
+                    return Err(IntegrationError::StepSizeUnderflow { t: *t, h: self.h });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// y'' = -y: a harmonic oscillator with the exact solution (cos t, -sin t).
+    struct Harmonic;
+    impl OdeSystem<2> for Harmonic {
+        fn rhs(&self, _t: f64, y: &[f64; 2], dy: &mut [f64; 2]) {
+            dy[0] = y[1];
+            dy[1] = -y[0];
+        }
+    }
+
+    fn tol(rtol: f64) -> Tolerance<2> {
+        Tolerance {
+            rtol,
+            nominal: [1.0; 2],
+            relative: [1.0; 2],
+        }
+    }
+
+    #[test]
+    fn lands_exactly_and_meets_the_tolerance() {
+        let mut ig = Dop853::default();
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        for k in 1..=100 {
+            let t_end = k as f64 * 0.1;
+            ig.integrate(&Harmonic, &mut t, &mut y, t_end, &tol(1e-10))
+                .unwrap();
+            assert_eq!(t, t_end);
+        }
+        assert!((y[0] - 10f64.cos()).abs() < 1e-8, "{}", y[0] - 10f64.cos());
+        assert!((y[1] + 10f64.sin()).abs() < 1e-8);
+    }
+
+    /// With a fixed step (the controller disabled by a huge tolerance and the step
+    /// forced per call), halving h divides the error by about 2^8: the method's order.
+    #[test]
+    fn eighth_order_convergence() {
+        let error_with = |n: usize| {
+            let h = 2.0 / n as f64;
+            let (mut t, mut y) = (0.0, [1.0, 0.0]);
+            for i in 0..n {
+                let mut ig = Dop853 {
+                    h,
+                    ..Default::default()
+                };
+                ig.integrate(&Harmonic, &mut t, &mut y, (i + 1) as f64 * h, &tol(1e3))
+                    .unwrap();
+            }
+            (y[0] - 2f64.cos()).abs()
+        };
+        let (e1, e2) = (error_with(8), error_with(16));
+        let order = (e1 / e2).log2();
+        assert!(
+            (7.5..8.6).contains(&order),
+            "observed order {order} ({e1:e}, {e2:e})"
+        );
+    }
+
+    #[test]
+    fn step_size_is_kept_between_calls() {
+        let mut ig = Dop853::default();
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        ig.integrate(&Harmonic, &mut t, &mut y, 1.0, &tol(1e-8))
+            .unwrap();
+        let h = ig.h;
+        // A tiny communication step must not shrink the step-size memory.
+        ig.integrate(&Harmonic, &mut t, &mut y, 1.0 + 1e-6, &tol(1e-8))
+            .unwrap();
+        assert!(ig.h >= h, "{} < {h}", ig.h);
+    }
+
+    struct Blowup;
+    impl OdeSystem<1> for Blowup {
+        fn rhs(&self, _t: f64, y: &[f64; 1], dy: &mut [f64; 1]) {
+            dy[0] = y[0] * y[0];
+        }
+    }
+
+    #[test]
+    fn finite_time_blowup_fails_cleanly_at_a_good_state() {
+        let mut ig = Dop853::default();
+        let (mut t, mut y) = (0.0, [1.0]);
+        let tol = Tolerance {
+            rtol: 1e-8,
+            nominal: [1.0],
+            relative: [1.0],
+        };
+        let r = ig.integrate(&Blowup, &mut t, &mut y, 2.0, &tol);
+        assert!(r.is_err());
+        assert!(t < 1.0 && y[0].is_finite(), "t = {t}, y = {}", y[0]);
+    }
+}

@@ -1,0 +1,305 @@
+//! `cargo xtask <command>`: the project's automation, in Rust instead of shell scripts.
+//!
+//! - `fmu`   build the release library and package `target/fmu/WheelsetBogie.fmu`
+//! - `demo`  the main job: build the FMU, simulate the default experiment through fmpy,
+//!           write CSV and plots under `results/`, print a summary
+//! - `test`  everything the README's test command promises: install what is missing,
+//!           run the Rust tests, package the FMU, run the Python tests in real importers
+//!
+//! Prerequisites are installed on demand (libclang for bindgen, a Python venv from the
+//! pinned `python/requirements.txt`), so both README commands work on a fresh machine.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+#[path = "../../src/guid.rs"]
+mod guid;
+
+const MODEL: &str = "WheelsetBogie";
+
+type Result<T = ()> = std::result::Result<T, String>;
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let r = match args.first().map(String::as_str) {
+        Some("fmu") => fmu().map(|p| println!("{}", p.display())),
+        Some("demo") => demo(&args[1..]),
+        Some("test") => test(),
+        Some("prereqs") => prerequisites(),
+        _ => Err("usage: cargo xtask <fmu|demo|test|prereqs>\n  fmu    build and package target/fmu/WheelsetBogie.fmu\n  demo   build, simulate the default experiment, write results/ (CSV, plots, summary)\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang and the Python environment only".into()),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("xtask: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .map(|p| if p.is_absolute() { p } else { root().join(p) })
+        .unwrap_or_else(|| root().join("target"))
+}
+
+fn run(cmd: &mut Command) -> Result {
+    eprintln!("xtask: running {cmd:?}");
+    let status = cmd
+        .status()
+        .map_err(|e| format!("cannot start {cmd:?}: {e}"))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(format!("{cmd:?} failed with {status}"))
+    }
+}
+
+fn cargo() -> Command {
+    let mut c = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    c.current_dir(root());
+    c
+}
+
+fn is_root() -> bool {
+    Command::new("id")
+        .arg("-u")
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+        .unwrap_or(false)
+}
+
+fn on_debian() -> bool {
+    Path::new("/etc/debian_version").exists()
+}
+
+fn apt_install(packages: &[&str], why: &str) -> Result {
+    if !(on_debian() && is_root()) {
+        return Err(format!(
+            "{why} is missing. Install it: on Debian/Ubuntu `sudo apt-get install {}`; on Fedora `sudo dnf install clang-devel python3`; on macOS the Xcode command line tools (libclang) and python3",
+            packages.join(" ")
+        ));
+    }
+    eprintln!("xtask: installing {} ({why})", packages.join(" "));
+    run(Command::new("apt-get").args(["update", "-qq"]))?;
+    run(Command::new("apt-get")
+        .args(["install", "-y", "-qq", "--no-install-recommends"])
+        .args(packages)
+        .env("DEBIAN_FRONTEND", "noninteractive"))
+}
+
+/// bindgen (through fmi-sys) needs libclang at build time.
+fn ensure_libclang() -> Result {
+    if std::env::var_os("LIBCLANG_PATH").is_some() {
+        return Ok(());
+    }
+    let found = [
+        "/usr/lib",
+        "/usr/lib64",
+        "/usr/local/lib",
+        "/usr/lib/x86_64-linux-gnu",
+    ]
+    .iter()
+    .chain(&[
+        "/usr/lib/llvm-14/lib",
+        "/usr/lib/llvm-15/lib",
+        "/usr/lib/llvm-16/lib",
+    ])
+    .any(|d| {
+        std::fs::read_dir(d).is_ok_and(|rd| {
+            rd.flatten()
+                .any(|e| e.file_name().to_string_lossy().starts_with("libclang"))
+        })
+    }) || Command::new("sh")
+        .args(["-c", "ldconfig -p | grep -q 'libclang[-.0-9]*so'"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if found {
+        return Ok(());
+    }
+    apt_install(
+        &["libclang-dev"],
+        "libclang (needed by bindgen to build the FMI bindings)",
+    )
+}
+
+fn venv_dir() -> PathBuf {
+    target_dir().join("venv")
+}
+
+fn python() -> PathBuf {
+    venv_dir().join("bin").join("python")
+}
+
+/// The Python environment for the demo and the importer tests, from pinned requirements.
+fn ensure_venv() -> Result {
+    let req = root().join("python").join("requirements.txt");
+    let wanted = std::fs::read_to_string(&req).map_err(|e| format!("{}: {e}", req.display()))?;
+    let stamp = venv_dir().join("requirements.installed");
+    if python().exists() && std::fs::read_to_string(&stamp).ok().as_deref() == Some(&wanted) {
+        return Ok(());
+    }
+    let base = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    if !python().exists() {
+        let made = Command::new(&base)
+            .args(["-m", "venv"])
+            .arg(venv_dir())
+            .status()
+            .is_ok_and(|s| s.success());
+        if !made {
+            apt_install(
+                &["python3", "python3-venv", "python3-pip"],
+                "python3 with venv",
+            )?;
+            let _ = std::fs::remove_dir_all(venv_dir());
+            run(Command::new(&base).args(["-m", "venv"]).arg(venv_dir()))?;
+        }
+    }
+    run(Command::new(python())
+        .args(["-m", "pip", "install", "--quiet", "-r"])
+        .arg(&req))?;
+    std::fs::write(&stamp, wanted).map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+fn prerequisites() -> Result {
+    ensure_libclang()?;
+    ensure_venv()
+}
+
+fn crate_version() -> Result<String> {
+    let toml = std::fs::read_to_string(root().join("Cargo.toml")).map_err(|e| e.to_string())?;
+    let pkg = toml
+        .split("[package]")
+        .nth(1)
+        .ok_or("no [package] in Cargo.toml")?;
+    pkg.lines()
+        .find_map(|l| l.trim().strip_prefix("version = \"")?.strip_suffix('"'))
+        .map(str::to_string)
+        .ok_or_else(|| "no version in Cargo.toml".into())
+}
+
+/// UTC now as `YYYY-MM-DDThh:mm:ssZ` (xs:dateTime), without a date crate.
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Howard Hinnant's civil_from_days.
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+/// The packaged model description: the template with its placeholders filled.
+pub fn model_description(template: &str, version: &str, date: &str) -> String {
+    template
+        .replace("{{GUID}}", &guid::guid_of_template(template))
+        .replace("{{VERSION}}", version)
+        .replace("{{GENERATION_DATE_AND_TIME}}", date)
+}
+
+fn fmu() -> Result<PathBuf> {
+    ensure_libclang()?;
+    run(cargo().args(["build", "--release", "--package", "wheelset-bogie", "--lib"]))?;
+    let lib = target_dir().join("release").join("libwheelset_bogie.so");
+    let template = std::fs::read_to_string(root().join("modelDescription.xml.in"))
+        .map_err(|e| e.to_string())?;
+    let xml = model_description(&template, &crate_version()?, &utc_now());
+    let doc = std::fs::read_to_string(root().join("docs").join("index.html"))
+        .map_err(|e| format!("docs/index.html: {e}"))?;
+    let out_dir = target_dir().join("fmu");
+    std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
+    let path = out_dir.join(format!("{MODEL}.fmu"));
+    let binary = std::fs::read(&lib).map_err(|e| format!("{}: {e}", lib.display()))?;
+
+    let file = std::fs::File::create(&path).map_err(|e| e.to_string())?;
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated);
+    let mut add = |name: &str, data: &[u8]| -> Result {
+        zip.start_file(name, opts).map_err(|e| e.to_string())?;
+        zip.write_all(data).map_err(|e| e.to_string())
+    };
+    add("modelDescription.xml", xml.as_bytes())?;
+    add(&format!("binaries/linux64/{MODEL}.so"), &binary)?;
+    add("documentation/index.html", doc.as_bytes())?;
+    for extra in ["resources/README.txt"] {
+        add(extra, b"WheelsetBogie needs no resources; this folder exists because some importers expect it.\n")?;
+    }
+    zip.finish().map_err(|e| e.to_string())?;
+    eprintln!(
+        "xtask: packaged {} (GUID {})",
+        path.display(),
+        guid::guid_of_template(&template)
+    );
+    Ok(path)
+}
+
+fn demo(args: &[String]) -> Result {
+    ensure_venv()?;
+    let fmu = fmu()?;
+    let out = root().join("results");
+    run(Command::new(python())
+        .arg(root().join("python").join("demo.py"))
+        .arg("--fmu")
+        .arg(&fmu)
+        .arg("--out")
+        .arg(&out)
+        .args(args))
+}
+
+fn test() -> Result {
+    prerequisites()?;
+    run(cargo().args(["test", "--workspace", "--all-targets"]))?;
+    let fmu = fmu()?;
+    run(Command::new(python())
+        .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
+        .arg(root().join("python").join("tests"))
+        .env("WHEELSET_FMU", &fmu))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packaged_description_carries_the_template_guid() {
+        let t = std::fs::read_to_string(root().join("modelDescription.xml.in")).unwrap();
+        let xml = model_description(&t, "1.2.3", "2026-01-01T00:00:00Z");
+        assert!(xml.contains(&format!("guid=\"{}\"", guid::guid_of_template(&t))));
+        assert!(!xml.contains("{{"), "a placeholder was left unfilled");
+        // Any change of the interface changes the GUID.
+        let changed = t.replace("name=\"M\"", "name=\"M_in\"");
+        assert_ne!(guid::guid_of_template(&changed), guid::guid_of_template(&t));
+    }
+
+    #[test]
+    fn date_format() {
+        let d = utc_now();
+        assert_eq!(d.len(), 20, "{d}");
+        assert!(d.ends_with('Z') && d.as_bytes()[10] == b'T');
+    }
+}
