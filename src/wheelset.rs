@@ -107,6 +107,10 @@ impl Model for WheelsetBogie {
         Ok(())
     }
 
+    fn check_run(&self) -> Result<(), String> {
+        params(&self.v).check_relations()
+    }
+
     fn set_tolerance(&mut self, tolerance: f64) {
         self.rtol = tolerance;
     }

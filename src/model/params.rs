@@ -95,7 +95,8 @@ impl Params {
         }
     }
 
-    /// Checks the physical range of every parameter; the message names the offender.
+    /// Checks the physical range of each parameter on its own; the message names the
+    /// offender. Relations between parameters are [`Params::check_relations`].
     pub fn validate(&self) -> Result<(), String> {
         let positive = [
             ("m1", self.m1, "kg"),
@@ -123,6 +124,13 @@ impl Params {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Checks relations between parameters (e < R). Kept apart from
+    /// [`Params::validate`] so that importers may set parameters one at a time in any
+    /// order; the FMU applies it when initialization ends.
+    pub fn check_relations(&self) -> Result<(), String> {
         if self.e >= self.r {
             return Err(format!(
                 "e = {} m is not allowed: the eccentricity must be smaller than the rolling radius R = {} m",
@@ -187,7 +195,8 @@ mod tests {
             e: 0.5,
             ..Default::default()
         };
-        assert!(p.validate().unwrap_err().contains("rolling radius"));
+        assert!(p.validate().is_ok());
+        assert!(p.check_relations().unwrap_err().contains("rolling radius"));
         let p = Params {
             k: -1.0,
             ..Default::default()

@@ -361,6 +361,11 @@ mod tests {
         };
         let r = ig.integrate(&Blowup, &mut t, &mut y, 2.0, &tol);
         assert!(r.is_err());
-        assert!(t < 1.0 && y[0].is_finite(), "t = {t}, y = {}", y[0]);
+        // The blow-up is at t = 1; the solver stops there with a finite state.
+        assert!(
+            (0.99..1.001).contains(&t) && y[0].is_finite(),
+            "t = {t}, y = {}",
+            y[0]
+        );
     }
 }

@@ -1,0 +1,571 @@
+//! The FMU through its C ABI, as an importer sees it: values, FMU state, reset,
+//! instances side by side, bad input, logging.
+
+mod common;
+
+use common::*;
+use fmi_sys::fmi2::*;
+use wheelset_bogie as fmu;
+use wheelset_bogie::wheelset::variables::{vr, GUID};
+
+const H: f64 = 0.01;
+
+fn reference_run(n: usize) -> Vec<Vec<f64>> {
+    let f = Fmu::new();
+    f.start();
+    f.run(0, H, n)
+}
+
+#[test]
+fn default_run_through_resonance_is_plausible() {
+    let f = Fmu::new();
+    f.start();
+    let out = f.run(0, 0.1, 1000);
+    let v_res = f.get1(vr::v_res);
+    assert!((v_res - 19.71).abs() < 0.01, "v_res = {v_res}");
+    let v_end = out.last().unwrap()[4];
+    assert!(v_end > v_res && v_end < 30.0, "v1(100) = {v_end}");
+    let x_max = out.iter().map(|r| r[0]).fold(f64::MIN, f64::max);
+    assert!((2e-3..5e-3).contains(&x_max), "max x = {x_max}");
+}
+
+#[test]
+fn calculated_parameters_in_initialization_mode_follow_the_parameters() {
+    let f = Fmu::new();
+    assert_eq!(f.setup(None), OK);
+    assert_eq!(f.enter_init(), OK);
+    let w = f.get1(vr::omega);
+    assert!((w - 45.84).abs() < 0.01, "{w}");
+    assert_eq!(f.set(&[vr::s], &[2.0e7]), OK);
+    let w2 = f.get1(vr::omega);
+    assert!(
+        (w2 / w - 2.0).abs() < 1e-12,
+        "omega scales with sqrt(s): {w2}"
+    );
+    // F at t = 0 is the pure-rolling balance at the initial state.
+    assert!(f.get1(vr::F).is_finite());
+}
+
+#[test]
+fn fmu_state_restore_reproduces_the_run_bit_for_bit() {
+    let f = Fmu::new();
+    f.start();
+    f.run(0, H, 300);
+    let s = f.get_state();
+    let a = f.run(300, H, 200);
+    assert_eq!(f.set_state(s), OK);
+    let b = f.run(300, H, 200);
+    assert_eq!(bits(&a), bits(&b));
+    // Overwriting an existing state object works too.
+    let mut s2 = s;
+    assert_eq!(unsafe { fmu::fmi2GetFMUstate(f.c, &mut s2) }, OK);
+    assert_eq!(s2, s);
+    f.free_state(s);
+}
+
+#[test]
+fn serialized_state_restores_in_another_instance_bit_for_bit() {
+    let a = Fmu::new();
+    a.start();
+    a.run(0, H, 250);
+    let s = a.get_state();
+    let bytes = a.serialize(s);
+    let ra = a.run(250, H, 300);
+
+    let b = Fmu::new();
+    let st = b.deserialize(&bytes).expect("deserialize");
+    assert_eq!(b.set_state(st), OK);
+    let rb = b.run(250, H, 300);
+    assert_eq!(bits(&ra), bits(&rb));
+    b.free_state(st);
+    a.free_state(s);
+}
+
+/// FNV-1a 64, the layout's checksum, written again here so the test can forge states.
+fn fnv(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+fn reseal(bytes: &mut [u8]) {
+    let n = bytes.len() - 8;
+    let sum = fnv(&bytes[..n]);
+    bytes[n..].copy_from_slice(&sum.to_le_bytes());
+}
+
+#[test]
+fn bad_serialized_states_are_refused_and_change_nothing() {
+    let f = Fmu::new();
+    f.start();
+    f.run(0, H, 100);
+    let s = f.get_state();
+    let good = f.serialize(s);
+    let expected = {
+        let g = Fmu::new();
+        g.start();
+        g.run(0, H, 200)[100..].to_vec()
+    };
+
+    let mut cases: Vec<(&str, Vec<u8>)> = vec![
+        ("empty", vec![]),
+        ("truncated", good[..good.len() / 2].to_vec()),
+        ("one byte short", good[..good.len() - 1].to_vec()),
+        ("trailing byte", [good.clone(), vec![0]].concat()),
+    ];
+    let mut flipped = good.clone();
+    flipped[good.len() / 2] ^= 0x01;
+    cases.push(("corrupted", flipped));
+    // Another FMU's state: the GUID's first hex digit changed, checksum made to match.
+    let mut foreign = good.clone();
+    let at = 16 + 1;
+    foreign[at] = if foreign[at] == b'0' { b'1' } else { b'0' };
+    reseal(&mut foreign);
+    cases.push(("foreign GUID", foreign));
+    // A NaN where the first real of the payload (the torque M) is, checksum made to match.
+    let mut nan = good.clone();
+    let payload = 16 + GUID.len() + 8;
+    let first_real = payload + 8 + 8 + 8 + 1;
+    nan[first_real..first_real + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+    reseal(&mut nan);
+    cases.push(("NaN", nan));
+
+    for (what, bytes) in &cases {
+        f.clear_logs();
+        assert_eq!(f.deserialize(bytes), Err(ERROR), "{what}");
+        let msg = f.last_error();
+        assert!(msg.starts_with("fmi2DeSerializeFMUstate"), "{what}: {msg}");
+    }
+    // The instance is exactly where it was.
+    let after = f.run(100, H, 100);
+    assert_eq!(bits(&after), bits(&expected));
+    f.free_state(s);
+}
+
+#[test]
+fn reset_gives_a_run_bit_identical_to_a_fresh_instance() {
+    let fresh = reference_run(300);
+    let f = Fmu::new();
+    assert_eq!(f.setup(Some(1e-4)), OK);
+    assert_eq!(f.enter_init(), OK);
+    assert_eq!(f.set(&[vr::e, vr::v0], &[1e-3, 5.0]), OK);
+    assert_eq!(f.exit_init(), OK);
+    f.run(0, H, 77);
+    assert_eq!(f.reset(), OK);
+    f.start();
+    assert_eq!(bits(&f.run(0, H, 300)), bits(&fresh));
+}
+
+#[test]
+fn two_interleaved_instances_give_what_each_gives_alone() {
+    let alone_a = reference_run(200);
+    let alone_b = {
+        let g = Fmu::new();
+        assert_eq!(g.set(&[vr::e], &[2e-3]), OK);
+        g.start();
+        g.run(0, H, 200)
+    };
+    let a = Fmu::new();
+    let b = Fmu::new();
+    assert_eq!(b.set(&[vr::e], &[2e-3]), OK);
+    a.start();
+    b.start();
+    let (mut ra, mut rb) = (vec![], vec![]);
+    for k in 0..200 {
+        let t = k as f64 * H;
+        assert_eq!(a.step(t, H), OK);
+        assert_eq!(b.step(t, H), OK);
+        ra.push(a.get(&OUTPUTS));
+        rb.push(b.get(&OUTPUTS));
+    }
+    assert_eq!(bits(&ra), bits(&alone_a));
+    assert_eq!(bits(&rb), bits(&alone_b));
+    assert_ne!(bits(&ra), bits(&rb));
+}
+
+#[test]
+fn instances_on_threads_give_what_they_give_alone() {
+    let alone = reference_run(300);
+    // Instantiated on this thread, stepped on others (as libcosim does).
+    let fmus: Vec<Fmu> = (0..4).map(|_| Fmu::new()).collect();
+    let handles: Vec<_> = fmus
+        .into_iter()
+        .map(|f| {
+            std::thread::spawn(move || {
+                f.start();
+                f.run(0, H, 300)
+            })
+        })
+        .collect();
+    for h in handles {
+        assert_eq!(bits(&h.join().unwrap()), bits(&alone));
+    }
+}
+
+#[test]
+fn communication_points_within_rounding_and_tiny_steps_are_accepted() {
+    let f = Fmu::new();
+    f.start();
+    // Accumulated t += H, as some masters do, against t0 + k·H inside the FMU.
+    let mut t = 0.0;
+    for _ in 0..1000 {
+        assert_eq!(f.step(t, 0.001), OK, "{}", f.last_error());
+        t += 0.001;
+    }
+    // libcosim's integer nanoseconds.
+    let t_ns = (t * 1e9).round() / 1e9;
+    assert_eq!(f.step(t_ns, 1e-3), OK, "{}", f.last_error());
+    // OMSimulator's final sliver.
+    let t2 = t_ns + 1e-3;
+    assert_eq!(f.step(t2, 1e-16), OK, "{}", f.last_error());
+    assert_eq!(f.step(t2 + 1e-16, 1e-3), OK, "{}", f.last_error());
+}
+
+#[test]
+fn bad_inputs_are_refused_with_a_message_and_change_nothing() {
+    let f = Fmu::new();
+    assert_eq!(f.setup(None), OK);
+    assert_eq!(f.enter_init(), OK);
+    let before = f.get(&[vr::m1, vr::e, vr::R, vr::M]);
+    type Case = (&'static str, Box<dyn Fn(&Fmu) -> fmi2Status>, &'static str);
+    let cases: Vec<Case> = vec![
+        (
+            "unknown vr",
+            Box::new(|f| f.set(&[999], &[1.0])),
+            "unknown value reference 999",
+        ),
+        (
+            "unknown vr get",
+            Box::new(|f| {
+                let mut v = [0.0];
+                unsafe { fmu::fmi2GetReal(f.c, [12345u32].as_ptr(), 1, v.as_mut_ptr()) }
+            }),
+            "unknown value reference 12345",
+        ),
+        (
+            "NULL vr",
+            Box::new(|f| unsafe { fmu::fmi2SetReal(f.c, std::ptr::null(), 1, [1.0].as_ptr()) }),
+            "vr is NULL",
+        ),
+        (
+            "NULL values",
+            Box::new(|f| unsafe {
+                fmu::fmi2GetReal(f.c, [vr::x].as_ptr(), 1, std::ptr::null_mut())
+            }),
+            "value is NULL",
+        ),
+        (
+            "NaN",
+            Box::new(|f| f.set(&[vr::m1], &[f64::NAN])),
+            "m1 = NaN",
+        ),
+        (
+            "Inf",
+            Box::new(|f| f.set(&[vr::M], &[f64::INFINITY])),
+            "M = inf",
+        ),
+        (
+            "m1 <= 0",
+            Box::new(|f| f.set(&[vr::m1], &[0.0])),
+            "m1 must be > 0",
+        ),
+        (
+            "R <= 0 (with a valid value first in the batch)",
+            Box::new(|f| f.set(&[vr::m1, vr::R], &[123.0, -0.4])),
+            "R = -0.4",
+        ),
+        ("k < 0", Box::new(|f| f.set(&[vr::k], &[-1.0])), "k"),
+        (
+            "output",
+            Box::new(|f| f.set(&[vr::x], &[0.0])),
+            "it is an output",
+        ),
+        (
+            "calculated parameter",
+            Box::new(|f| f.set(&[vr::omega], &[1.0])),
+            "calculated parameter",
+        ),
+        (
+            "bad enumeration item",
+            Box::new(|f| f.set_int(&[vr::solver], &[77])),
+            "solver = 77",
+        ),
+        (
+            "no Boolean variables",
+            Box::new(|f| {
+                let v = [1];
+                unsafe { fmu::fmi2SetBoolean(f.c, [1u32].as_ptr(), 1, v.as_ptr()) }
+            }),
+            "unknown value reference 1",
+        ),
+    ];
+    for (what, call, needle) in &cases {
+        f.clear_logs();
+        assert_eq!(call(&f), ERROR, "{what}");
+        let logs = f.logs();
+        let line = logs
+            .last()
+            .unwrap_or_else(|| panic!("{what}: nothing logged"));
+        assert_eq!(line.status, ERROR);
+        assert_eq!(line.category, "logStatusError");
+        assert!(line.message.contains(needle), "{what}: {}", line.message);
+        assert_eq!(
+            f.get(&[vr::m1, vr::e, vr::R, vr::M]),
+            before,
+            "{what} changed a value"
+        );
+    }
+    // Still usable: initialization completes and the run is the default one.
+    assert_eq!(f.exit_init(), OK);
+    assert_eq!(bits(&f.run(0, H, 50)), bits(&reference_run(50)));
+}
+
+#[test]
+fn parameter_relations_are_checked_when_initialization_ends_in_any_setting_order() {
+    let f = Fmu::new();
+    assert_eq!(f.setup(None), OK);
+    assert_eq!(f.enter_init(), OK);
+    // One at a time, e first: fine in between, since R follows.
+    assert_eq!(f.set(&[vr::e], &[0.5]), OK);
+    assert_eq!(f.exit_init(), ERROR);
+    assert!(
+        f.last_error().contains("smaller than the rolling radius"),
+        "{}",
+        f.last_error()
+    );
+    // Still in Initialization Mode: fix R and go on.
+    assert_eq!(f.set(&[vr::R], &[1.0]), OK);
+    assert_eq!(f.exit_init(), OK, "{}", f.last_error());
+    assert_eq!(f.step(0.0, 0.1), OK);
+}
+
+#[test]
+fn fixed_parameters_cannot_change_after_initialization() {
+    let f = Fmu::new();
+    f.start();
+    assert_eq!(f.set(&[vr::e], &[1e-4]), ERROR);
+    assert!(
+        f.last_error().contains("fixed parameter"),
+        "{}",
+        f.last_error()
+    );
+    assert_eq!(f.set_int(&[vr::solver], &[1]), ERROR);
+    // The input may change at any communication point.
+    assert_eq!(f.set(&[vr::M], &[1000.0]), OK);
+}
+
+#[test]
+fn input_feeds_through_to_the_contact_force_between_steps() {
+    let f = Fmu::new();
+    f.start();
+    f.run(0, H, 10);
+    let f0 = f.get1(vr::F);
+    assert_eq!(f.set(&[vr::M], &[3000.0]), OK);
+    let f1 = f.get1(vr::F);
+    // ∂F/∂M = (1/R)·m2/m2* at fixed state (ModelStructure: F depends on M).
+    let slope = (1.0 / 0.43) * 1500.0 / (1500.0 + 300.0 / (0.43 * 0.43));
+    assert!(
+        ((f1 - f0) / 1500.0 - slope).abs() < 1e-9 * slope,
+        "{f0} -> {f1}"
+    );
+}
+
+#[test]
+fn bad_communication_steps_are_refused_and_change_nothing() {
+    let f = Fmu::new();
+    f.start();
+    f.run(0, H, 10);
+    for (t, h, needle) in [
+        (0.1, 0.0, "must be > 0"),
+        (0.1, -0.01, "must be > 0"),
+        (0.1, f64::NAN, "must be > 0"),
+        (0.2, 0.01, "does not match the FMU's time"),
+        (0.0, 0.01, "does not match"),
+    ] {
+        assert_eq!(f.step(t, h), ERROR, "t={t} h={h}");
+        assert!(f.last_error().contains(needle), "{}", f.last_error());
+    }
+    let rest = f.run(10, H, 40);
+    assert_eq!(bits(&rest), bits(&reference_run(50)[10..].to_vec()));
+}
+
+#[test]
+fn solver_failure_is_a_discard_at_the_last_good_point() {
+    let f = Fmu::new();
+    // A tolerance no double can meet: the step size underflows.
+    assert_eq!(f.setup(Some(1e-300)), OK);
+    assert_eq!(f.enter_init(), OK);
+    assert_eq!(f.exit_init(), OK);
+    assert_eq!(f.step(0.0, 1.0), DISCARD);
+    assert!(
+        f.last_error().contains("step size underflow"),
+        "{}",
+        f.last_error()
+    );
+    let t = f.last_successful_time();
+    assert!((0.0..1.0).contains(&t), "lastSuccessfulTime = {t}");
+    let out = f.get(&OUTPUTS);
+    assert!(out.iter().all(|v| v.is_finite()));
+    // StepFailed: no further steps, but terminate and free work.
+    assert_eq!(f.step(t, 0.1), ERROR);
+    let mut term = 1;
+    assert_eq!(
+        unsafe { fmu::fmi2GetBooleanStatus(f.c, fmi2StatusKind_fmi2Terminated, &mut term) },
+        OK
+    );
+    assert_eq!(term, 0);
+    assert_eq!(f.terminate(), OK);
+}
+
+#[test]
+fn wrong_guid_and_model_exchange_are_refused_at_instantiation() {
+    assert!(Fmu::try_new("x", "{00000000-0000-0000-0000-000000000000}", true).is_none());
+    let c = unsafe {
+        fmu::fmi2Instantiate(
+            c"x".as_ptr(),
+            fmi2Type_fmi2ModelExchange,
+            std::ffi::CString::new(GUID).unwrap().as_ptr(),
+            std::ptr::null(),
+            &fmi2CallbackFunctions {
+                logger: None,
+                allocateMemory: None,
+                freeMemory: None,
+                stepFinished: None,
+                componentEnvironment: std::ptr::null_mut(),
+            },
+            0,
+            0,
+        )
+    };
+    assert!(c.is_null());
+    assert!(unsafe {
+        fmu::fmi2Instantiate(
+            std::ptr::null(),
+            1,
+            std::ptr::null(),
+            std::ptr::null(),
+            std::ptr::null(),
+            0,
+            0,
+        )
+    }
+    .is_null());
+}
+
+#[test]
+fn any_instance_name_and_resource_uri_form() {
+    for name in ["", "a b/c:\\d %s %n", "ünïcødé"] {
+        let f = Fmu::try_new(name, GUID, true).expect(name);
+        f.start();
+        assert_eq!(f.step(0.0, 0.1), OK);
+    }
+    for uri in [
+        "file:/tmp/x",
+        "file:///tmp/x",
+        "file:////tmp/x",
+        "file:///tmp/x/",
+        "file:///tmp/with%20space",
+        "not a uri",
+    ] {
+        let u = std::ffi::CString::new(uri).unwrap();
+        let g = std::ffi::CString::new(GUID).unwrap();
+        let cb = fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        };
+        let c =
+            unsafe { fmu::fmi2Instantiate(c"n".as_ptr(), 1, g.as_ptr(), u.as_ptr(), &cb, 0, 1) };
+        assert!(!c.is_null(), "{uri}");
+        unsafe { fmu::fmi2FreeInstance(c) };
+    }
+}
+
+#[test]
+fn logging_percent_signs_categories_and_a_null_logger() {
+    let f = Fmu::new();
+    // A message holding '%' arrives intact (it goes through "%s").
+    assert_eq!(f.set(&[vr::m1], &[f64::NAN]), ERROR);
+    assert!(f.last_error().contains("m1 = NaN"));
+    // Calls are traced only when logCalls is on.
+    f.clear_logs();
+    f.start();
+    assert!(f.logs().iter().all(|l| l.category != "logCalls"));
+    let cats = [c"logCalls".as_ptr()];
+    assert_eq!(
+        unsafe { fmu::fmi2SetDebugLogging(f.c, 1, 1, cats.as_ptr()) },
+        OK
+    );
+    assert_eq!(f.step(0.0, 0.1), OK);
+    let l = f.logs();
+    assert!(
+        l.iter()
+            .any(|l| l.category == "logCalls" && l.message.starts_with("fmi2DoStep(")),
+        "{l:?}"
+    );
+    assert!(l.iter().all(|l| l.instance == "wheelset"));
+    // Unknown category: refused, named.
+    let bad = [c"noSuchCategory".as_ptr()];
+    assert_eq!(
+        unsafe { fmu::fmi2SetDebugLogging(f.c, 1, 1, bad.as_ptr()) },
+        ERROR
+    );
+    assert!(f.last_error().contains("noSuchCategory"));
+    // Errors switched off: nothing logged, status still fmi2Error.
+    let err = [c"logStatusError".as_ptr()];
+    assert_eq!(
+        unsafe { fmu::fmi2SetDebugLogging(f.c, 0, 1, err.as_ptr()) },
+        OK
+    );
+    f.clear_logs();
+    assert_eq!(f.step(5.0, 0.1), ERROR);
+    assert!(
+        f.logs().iter().all(|l| l.category != "logStatusError"),
+        "{:?}",
+        f.logs()
+    );
+
+    // A NULL logger: no crash, and the status is still right.
+    let g = Fmu::try_new("quiet", GUID, false).unwrap();
+    assert_eq!(g.set(&[vr::m1], &[-1.0]), ERROR);
+    g.start();
+    assert_eq!(g.step(1.0, 0.1), ERROR);
+    assert_eq!(g.step(0.0, 0.1), OK);
+}
+
+#[test]
+fn model_exchange_and_undeclared_capabilities_refuse_with_a_log_line() {
+    let f = Fmu::new();
+    f.start();
+    let mut x = [0.0; 4];
+    assert_eq!(
+        unsafe { fmu::fmi2GetDerivatives(f.c, x.as_mut_ptr(), 4) },
+        ERROR
+    );
+    assert!(
+        f.last_error().contains("Co-Simulation only"),
+        "{}",
+        f.last_error()
+    );
+    assert_eq!(unsafe { fmu::fmi2SetTime(f.c, 0.0) }, ERROR);
+    assert_eq!(unsafe { fmu::fmi2CancelStep(f.c) }, ERROR);
+    // Null instance pointers never crash.
+    assert_eq!(
+        unsafe { fmu::fmi2DoStep(std::ptr::null_mut(), 0.0, 0.1, 0) },
+        ERROR
+    );
+    unsafe { fmu::fmi2FreeInstance(std::ptr::null_mut()) };
+}
+
+#[test]
+fn types_platform_and_version() {
+    let tp = unsafe { std::ffi::CStr::from_ptr(fmu::fmi2GetTypesPlatform()) };
+    assert_eq!(tp.to_str().unwrap(), "default");
+    let v = unsafe { std::ffi::CStr::from_ptr(fmu::fmi2GetVersion()) };
+    assert_eq!(v.to_str().unwrap(), "2.0");
+}

@@ -1,0 +1,63 @@
+//! fmi2DoStep allocates nothing on the heap: a counting global allocator watches a
+//! long run through resonance (with outputs read and the input changed every step,
+//! as a master does).
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use common::*;
+use wheelset_bogie::wheelset::variables::vr;
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static A: Counting = Counting;
+
+#[test]
+fn do_step_does_not_allocate() {
+    let f = Fmu::new();
+    f.start();
+    let vrs = OUTPUTS;
+    let mut out = [0.0; 8];
+    // Warm up (first step picks the initial step size), then count.
+    assert_eq!(f.step(0.0, 0.001), OK);
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let mut steps = 0;
+    for k in 1..20_000 {
+        let t = k as f64 * 0.005;
+        let m = [1500.0 + (k % 7) as f64];
+        let s = unsafe { wheelset_bogie::fmi2SetReal(f.c, [vr::M].as_ptr(), 1, m.as_ptr()) };
+        assert_eq!(s, OK);
+        assert_eq!(f.step(t - 0.004, 0.005), OK, "{}", f.last_error());
+        let s = unsafe { wheelset_bogie::fmi2GetReal(f.c, vrs.as_ptr(), 8, out.as_mut_ptr()) };
+        assert_eq!(s, OK);
+        steps += 1;
+    }
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    assert_eq!(
+        after - before,
+        0,
+        "{} allocations in {steps} steps",
+        after - before
+    );
+    // The counter does count: an allocation shows up.
+    let v = vec![1u8; 16];
+    assert!(ALLOCATIONS.load(Ordering::SeqCst) > after, "{v:?}");
+}
