@@ -389,7 +389,7 @@ fn bad_communication_steps_are_refused_and_change_nothing() {
         assert!(f.last_error().contains(needle), "{}", f.last_error());
     }
     let rest = f.run(10, H, 40);
-    assert_eq!(bits(&rest), bits(&reference_run(50)[10..].to_vec()));
+    assert_eq!(bits(&rest), bits(&reference_run(50)[10..]));
 }
 
 #[test]

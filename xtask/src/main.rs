@@ -229,7 +229,9 @@ fn fmu() -> Result<PathBuf> {
         .map_err(|e| e.to_string())?;
     let xml = model_description(&template, &crate_version()?, &utc_now());
     let doc = std::fs::read_to_string(root().join("docs").join("index.html"))
-        .map_err(|e| format!("docs/index.html: {e}"))?;
+        .map_err(|e| format!("docs/index.html: {e}"))?
+        .replace("{{VARIABLES_TABLE}}", &variables_table(&template)?)
+        .replace("{{VERSION}}", &crate_version()?);
     let out_dir = target_dir().join("fmu");
     std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
     let path = out_dir.join(format!("{MODEL}.fmu"));
@@ -291,6 +293,8 @@ mod tests {
         let xml = model_description(&t, "1.2.3", "2026-01-01T00:00:00Z");
         assert!(xml.contains(&format!("guid=\"{}\"", guid::guid_of_template(&t))));
         assert!(!xml.contains("{{"), "a placeholder was left unfilled");
+        let table = variables_table(&t).unwrap();
+        assert!(table.contains("<code>wheel_speed</code>") && table.contains("<code>solver</code>"));
         // Any change of the interface changes the GUID.
         let changed = t.replace("name=\"M\"", "name=\"M_in\"");
         assert_ne!(guid::guid_of_template(&changed), guid::guid_of_template(&t));
@@ -302,4 +306,60 @@ mod tests {
         assert_eq!(d.len(), 20, "{d}");
         assert!(d.ends_with('Z') && d.as_bytes()[10] == b'T');
     }
+}
+
+/// The variables of the description as an HTML table, for the FMU's documentation:
+/// generated from the same file as everything else, so it cannot drift.
+fn variables_table(template: &str) -> Result<String> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(template);
+    let mut rows = String::new();
+    let mut current: Vec<(String, String)> = Vec::new();
+    let attr = |e: &quick_xml::events::BytesStart| -> Vec<(String, String)> {
+        e.attributes()
+            .flatten()
+            .map(|a| {
+                (
+                    String::from_utf8_lossy(a.key.as_ref()).into_owned(),
+                    a.unescape_value().map(|v| v.into_owned()).unwrap_or_default(),
+                )
+            })
+            .collect()
+    };
+    let get = |v: &[(String, String)], k: &str| {
+        v.iter()
+            .find(|(n, _)| n == k)
+            .map(|(_, v)| v.clone())
+            .unwrap_or_default()
+    };
+    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    loop {
+        match reader.read_event().map_err(|e| e.to_string())? {
+            Event::Start(e) if e.name().as_ref() == b"ScalarVariable" => current = attr(&e),
+            Event::Empty(e) | Event::Start(e)
+                if !current.is_empty()
+                    && matches!(e.name().as_ref(), b"Real" | b"Integer" | b"Enumeration") =>
+            {
+                let t = attr(&e);
+                let ty = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+                rows.push_str(&format!(
+                    "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+                    esc(&get(&current, "name")),
+                    esc(&get(&current, "causality")),
+                    esc(&ty),
+                    esc(&get(&t, "unit")),
+                    esc(&get(&t, "start")),
+                    esc(&get(&t, "min")),
+                    esc(&get(&t, "max")),
+                    esc(&get(&current, "description")),
+                ));
+                current.clear();
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    Ok(format!(
+        "<table>\n<tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n{rows}</table>"
+    ))
 }

@@ -1,0 +1,151 @@
+//! The exact solver against what is known independently of it: closed forms of the
+//! linear cases, the momentum balance, the fundamental motion's tanh solution, and the
+//! paper's formula (17) at constant speed, below, at and above resonance.
+
+#![allow(clippy::needless_range_loop)] // index-style linear algebra reads better here
+
+use wheelset_bogie::model::{ExactSolver, Initial, Params};
+
+fn run_to(p: &Params, init: Initial, torque: f64, rtol: f64, t_end: f64, dt: f64) -> Vec<(f64, [f64; 4])> {
+    let d = p.derived();
+    let mut s = ExactSolver::new(p, &init);
+    let mut t = 0.0;
+    let n = (t_end / dt).round() as usize;
+    let mut out = Vec::with_capacity(n);
+    for k in 1..=n {
+        s.advance(p, &d, torque, rtol, &mut t, k as f64 * dt).unwrap();
+        out.push((t, s.y));
+    }
+    out
+}
+
+/// e = c = 0: the relative motion is the damped linear oscillator
+/// x'' + κx' + ω²x = (ω/ω1)² a with constant a = M/(R(m1 + m2*)), whose solution is
+/// x_s + e^{−κt/2}(C1 cos(λt/2) + C2 sin(λt/2)), x_s = a/ω1².
+#[test]
+fn linear_case_matches_the_damped_oscillator_closed_form() {
+    let p = Params { e: 0.0, c: 0.0, ..Default::default() };
+    let d = p.derived();
+    let torque = 1500.0;
+    let (x0, xd0) = (2e-3, -0.05);
+    let init = Initial { v0: 3.0, x0, xdot0: xd0, phi0: 0.3 };
+    let a = torque / (p.r * d.total_mass);
+    let xs = a / d.omega1_sq;
+    let lambda = d.lambda_sq.sqrt();
+    let c1 = x0 - xs;
+    let c2 = (d.kappa * c1 + 2.0 * xd0) / lambda;
+    let mut worst: f64 = 0.0;
+    for (t, y) in run_to(&p, init, torque, 1e-12, 5.0, 0.01) {
+        let env = (-d.kappa * t / 2.0).exp();
+        let x = xs + env * (c1 * (lambda * t / 2.0).cos() + c2 * (lambda * t / 2.0).sin());
+        worst = worst.max((y[2] - x).abs());
+    }
+    // Against an amplitude of 2 mm.
+    assert!(worst < 1e-12, "max |x − closed form| = {worst:e} m");
+}
+
+/// With c = 0 no external force but M/R and the eccentric force acts: for e = 0 the
+/// momentum m1 v1 + m2* v2 grows exactly as M t / R.
+#[test]
+fn momentum_balance() {
+    let p = Params { e: 0.0, c: 0.0, ..Default::default() };
+    let d = p.derived();
+    let torque = 2500.0;
+    let init = Initial { v0: 2.0, x0: 1e-3, xdot0: 0.01, phi0: 0.0 };
+    let p0 = p.m1 * 2.0 + d.m2_eff * 2.01;
+    let mut worst: f64 = 0.0;
+    for (t, y) in run_to(&p, init, torque, 1e-10, 20.0, 0.05) {
+        let mom = p.m1 * y[1] + d.m2_eff * (y[1] + y[3]);
+        worst = worst.max(((mom - p0) - torque * t / p.r).abs() / (torque * t / p.r));
+    }
+    assert!(worst < 1e-9, "relative momentum balance error {worst:e}");
+}
+
+/// For e = 0 the centre of mass follows the fundamental motion
+/// v = v_t tanh(t/τ + atanh(v0/v_t)), up to the drag acting on v1 rather than on the
+/// centre of mass (v1 − v_cm = −m2*/(m1+m2*)·ẋ, of order 1e-6 m/s when started from the
+/// quasi-static offset).
+#[test]
+fn centre_of_mass_follows_the_tanh_fundamental_motion() {
+    let p = Params { e: 0.0, ..Default::default() };
+    let d = p.derived();
+    let torque = 1500.0;
+    let v0 = 1.0;
+    let a0 = (torque * p.r - p.c * p.r * p.r * v0 * v0) / (d.total_mass * p.r * p.r);
+    let x0 = (p.m1 * a0 + p.c * v0 * v0) / p.s; // (17)'s quasi-static mean
+    let init = Initial { v0, x0, xdot0: 0.0, phi0: 0.0 };
+    let vt = (torque / (p.c * p.r)).sqrt();
+    let tau = d.total_mass / (p.c * vt);
+    let mut worst: f64 = 0.0;
+    for (t, y) in run_to(&p, init, torque, 1e-10, 100.0, 0.5) {
+        let v_cm = (p.m1 * y[1] + d.m2_eff * (y[1] + y[3])) / d.total_mass;
+        let v = vt * (t / tau + (v0 / vt).atanh()).tanh();
+        worst = worst.max((v_cm - v).abs() / v);
+    }
+    assert!(worst < 1e-6, "relative deviation from the tanh solution {worst:e}");
+}
+
+/// Least-squares fit x ≈ m + A cos φw + B sin φw on the wheel phase φw = x2/R.
+fn fit_on_wheel_phase(p: &Params, samples: &[(f64, [f64; 4])]) -> (f64, f64, f64) {
+    // Normal equations of the 3-parameter linear model.
+    let mut n = [[0.0f64; 3]; 3];
+    let mut b = [0.0f64; 3];
+    for (_, y) in samples {
+        let phi = (y[0] + y[2]) / p.r;
+        let basis = [1.0, phi.cos(), phi.sin()];
+        for i in 0..3 {
+            for j in 0..3 {
+                n[i][j] += basis[i] * basis[j];
+            }
+            b[i] += basis[i] * y[2];
+        }
+    }
+    // Gaussian elimination (3×3, well conditioned over many periods).
+    for c in 0..3 {
+        for r in c + 1..3 {
+            let f = n[r][c] / n[c][c];
+            for k in c..3 {
+                n[r][k] -= f * n[c][k];
+            }
+            b[r] -= f * b[c];
+        }
+    }
+    let mut x = [0.0; 3];
+    for r in (0..3).rev() {
+        let s: f64 = (r + 1..3).map(|k| n[r][k] * x[k]).sum();
+        x[r] = (b[r] - s) / n[r][r];
+    }
+    (x[0], x[1], x[2])
+}
+
+/// Formula (17) at constant speed (M = c R v², so a = 0): amplitude and phase of the
+/// exact model's steady oscillation within 1e-3 relative.
+#[test]
+fn formula_17_amplitude_and_phase_at_constant_speed() {
+    let p = Params::default();
+    let d = p.derived();
+    for ratio in [0.6, 0.9, 1.0, 1.1, 1.5] {
+        let v = ratio * d.v_res;
+        let torque = p.c * p.r * v * v;
+        let x_mean = d.delta * v * v / (p.r * d.omega1_sq);
+        let init = Initial { v0: v, x0: x_mean, xdot0: 0.0, phi0: 0.0 };
+        let all = run_to(&p, init, torque, 1e-10, 30.0, 0.002);
+        let window: Vec<_> = all.into_iter().filter(|(t, _)| *t >= 20.0).collect();
+        let v_mean = window.iter().map(|(_, y)| y[1]).sum::<f64>() / window.len() as f64;
+        let (m, a, b) = fit_on_wheel_phase(&p, &window);
+        let rv = p.r * v_mean;
+        let den = ((p.r * p.r * d.omega_sq - v_mean * v_mean).powi(2) + (p.r * d.kappa * v_mean).powi(2)).sqrt();
+        let amp17 = d.epsilon * p.r * v_mean * v_mean / den;
+        let phi17 = (rv * d.kappa).atan2(p.r * p.r * d.omega_sq - v_mean * v_mean);
+        let amp = a.hypot(b);
+        let phase = b.atan2(a);
+        let amp_err = (amp - amp17).abs() / amp17;
+        let phase_err = (phase - phi17).abs() / phi17;
+        let mean17 = d.delta * v_mean * v_mean / (p.r * d.omega1_sq);
+        eprintln!(
+            "v/v_res {ratio}: amplitude {amp:.6e} vs (17) {amp17:.6e} (rel {amp_err:.1e}), phase {phase:.6} vs {phi17:.6} (rel {phase_err:.1e}), mean {m:.4e} vs {mean17:.4e}"
+        );
+        assert!(amp_err < 1e-3, "v/v_res = {ratio}: amplitude off by {amp_err:e}");
+        assert!(phase_err < 1e-3, "v/v_res = {ratio}: phase off by {phase_err:e}");
+    }
+}
