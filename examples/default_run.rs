@@ -1,4 +1,5 @@
 //! Runs the default experiment in-process (without the FMI layer) and prints figures.
+//! Usage: `cargo run --release --example default_run -- [RTOL] [COMMUNICATION_STEP]`.
 use wheelset_bogie::model::{ExactSolver, Initial, Params};
 
 fn main() {
@@ -16,10 +17,14 @@ fn main() {
     };
     let mut s = ExactSolver::new(&p, &init);
     let mut t = 0.0;
-    let h = 0.005;
+    let h: f64 = std::env::args()
+        .nth(2)
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(0.005);
+    let n = (100.0 / h).round() as usize;
     let start = std::time::Instant::now();
     let mut xs = Vec::new();
-    for k in 1..=20000 {
+    for k in 1..=n {
         s.advance(&p, &d, 1500.0, rtol, &mut t, k as f64 * h)
             .unwrap();
         xs.push((t, s.y[2], s.y[1]));

@@ -6,14 +6,22 @@
 
 use wheelset_bogie::model::{ExactSolver, Initial, Params};
 
-fn run_to(p: &Params, init: Initial, torque: f64, rtol: f64, t_end: f64, dt: f64) -> Vec<(f64, [f64; 4])> {
+fn run_to(
+    p: &Params,
+    init: Initial,
+    torque: f64,
+    rtol: f64,
+    t_end: f64,
+    dt: f64,
+) -> Vec<(f64, [f64; 4])> {
     let d = p.derived();
     let mut s = ExactSolver::new(p, &init);
     let mut t = 0.0;
     let n = (t_end / dt).round() as usize;
     let mut out = Vec::with_capacity(n);
     for k in 1..=n {
-        s.advance(p, &d, torque, rtol, &mut t, k as f64 * dt).unwrap();
+        s.advance(p, &d, torque, rtol, &mut t, k as f64 * dt)
+            .unwrap();
         out.push((t, s.y));
     }
     out
@@ -24,11 +32,20 @@ fn run_to(p: &Params, init: Initial, torque: f64, rtol: f64, t_end: f64, dt: f64
 /// x_s + e^{−κt/2}(C1 cos(λt/2) + C2 sin(λt/2)), x_s = a/ω1².
 #[test]
 fn linear_case_matches_the_damped_oscillator_closed_form() {
-    let p = Params { e: 0.0, c: 0.0, ..Default::default() };
+    let p = Params {
+        e: 0.0,
+        c: 0.0,
+        ..Default::default()
+    };
     let d = p.derived();
     let torque = 1500.0;
     let (x0, xd0) = (2e-3, -0.05);
-    let init = Initial { v0: 3.0, x0, xdot0: xd0, phi0: 0.3 };
+    let init = Initial {
+        v0: 3.0,
+        x0,
+        xdot0: xd0,
+        phi0: 0.3,
+    };
     let a = torque / (p.r * d.total_mass);
     let xs = a / d.omega1_sq;
     let lambda = d.lambda_sq.sqrt();
@@ -48,10 +65,19 @@ fn linear_case_matches_the_damped_oscillator_closed_form() {
 /// momentum m1 v1 + m2* v2 grows exactly as M t / R.
 #[test]
 fn momentum_balance() {
-    let p = Params { e: 0.0, c: 0.0, ..Default::default() };
+    let p = Params {
+        e: 0.0,
+        c: 0.0,
+        ..Default::default()
+    };
     let d = p.derived();
     let torque = 2500.0;
-    let init = Initial { v0: 2.0, x0: 1e-3, xdot0: 0.01, phi0: 0.0 };
+    let init = Initial {
+        v0: 2.0,
+        x0: 1e-3,
+        xdot0: 0.01,
+        phi0: 0.0,
+    };
     let p0 = p.m1 * 2.0 + d.m2_eff * 2.01;
     let mut worst: f64 = 0.0;
     for (t, y) in run_to(&p, init, torque, 1e-10, 20.0, 0.05) {
@@ -67,13 +93,21 @@ fn momentum_balance() {
 /// quasi-static offset).
 #[test]
 fn centre_of_mass_follows_the_tanh_fundamental_motion() {
-    let p = Params { e: 0.0, ..Default::default() };
+    let p = Params {
+        e: 0.0,
+        ..Default::default()
+    };
     let d = p.derived();
     let torque = 1500.0;
     let v0 = 1.0;
     let a0 = (torque * p.r - p.c * p.r * p.r * v0 * v0) / (d.total_mass * p.r * p.r);
     let x0 = (p.m1 * a0 + p.c * v0 * v0) / p.s; // (17)'s quasi-static mean
-    let init = Initial { v0, x0, xdot0: 0.0, phi0: 0.0 };
+    let init = Initial {
+        v0,
+        x0,
+        xdot0: 0.0,
+        phi0: 0.0,
+    };
     let vt = (torque / (p.c * p.r)).sqrt();
     let tau = d.total_mass / (p.c * vt);
     let mut worst: f64 = 0.0;
@@ -82,7 +116,10 @@ fn centre_of_mass_follows_the_tanh_fundamental_motion() {
         let v = vt * (t / tau + (v0 / vt).atanh()).tanh();
         worst = worst.max((v_cm - v).abs() / v);
     }
-    assert!(worst < 1e-6, "relative deviation from the tanh solution {worst:e}");
+    assert!(
+        worst < 1e-6,
+        "relative deviation from the tanh solution {worst:e}"
+    );
 }
 
 /// Least-squares fit x ≈ m + A cos φw + B sin φw on the wheel phase φw = x2/R.
@@ -128,13 +165,20 @@ fn formula_17_amplitude_and_phase_at_constant_speed() {
         let v = ratio * d.v_res;
         let torque = p.c * p.r * v * v;
         let x_mean = d.delta * v * v / (p.r * d.omega1_sq);
-        let init = Initial { v0: v, x0: x_mean, xdot0: 0.0, phi0: 0.0 };
+        let init = Initial {
+            v0: v,
+            x0: x_mean,
+            xdot0: 0.0,
+            phi0: 0.0,
+        };
         let all = run_to(&p, init, torque, 1e-10, 30.0, 0.002);
         let window: Vec<_> = all.into_iter().filter(|(t, _)| *t >= 20.0).collect();
         let v_mean = window.iter().map(|(_, y)| y[1]).sum::<f64>() / window.len() as f64;
         let (m, a, b) = fit_on_wheel_phase(&p, &window);
         let rv = p.r * v_mean;
-        let den = ((p.r * p.r * d.omega_sq - v_mean * v_mean).powi(2) + (p.r * d.kappa * v_mean).powi(2)).sqrt();
+        let den = ((p.r * p.r * d.omega_sq - v_mean * v_mean).powi(2)
+            + (p.r * d.kappa * v_mean).powi(2))
+        .sqrt();
         let amp17 = d.epsilon * p.r * v_mean * v_mean / den;
         let phi17 = (rv * d.kappa).atan2(p.r * p.r * d.omega_sq - v_mean * v_mean);
         let amp = a.hypot(b);
@@ -145,7 +189,13 @@ fn formula_17_amplitude_and_phase_at_constant_speed() {
         eprintln!(
             "v/v_res {ratio}: amplitude {amp:.6e} vs (17) {amp17:.6e} (rel {amp_err:.1e}), phase {phase:.6} vs {phi17:.6} (rel {phase_err:.1e}), mean {m:.4e} vs {mean17:.4e}"
         );
-        assert!(amp_err < 1e-3, "v/v_res = {ratio}: amplitude off by {amp_err:e}");
-        assert!(phase_err < 1e-3, "v/v_res = {ratio}: phase off by {phase_err:e}");
+        assert!(
+            amp_err < 1e-3,
+            "v/v_res = {ratio}: amplitude off by {amp_err:e}"
+        );
+        assert!(
+            phase_err < 1e-3,
+            "v/v_res = {ratio}: phase off by {phase_err:e}"
+        );
     }
 }

@@ -1,10 +1,10 @@
 //! `cargo xtask <command>`: the project's automation, in Rust instead of shell scripts.
 //!
-//! - `fmu`   build the release library and package `target/fmu/WheelsetBogie.fmu`
-//! - `demo`  the main job: build the FMU, simulate the default experiment through fmpy,
-//!           write CSV and plots under `results/`, print a summary
-//! - `test`  everything the README's test command promises: install what is missing,
-//!           run the Rust tests, package the FMU, run the Python tests in real importers
+//! - `fmu`: build the release library and package `target/fmu/WheelsetBogie.fmu`
+//! - `demo`: the main job: build the FMU, simulate the default experiment through
+//!   fmpy, write CSV and plots under `results/`, print a summary
+//! - `test`: everything the README's test command promises: install what is missing,
+//!   run the Rust tests, package the FMU, run the Python tests in real importers
 //!
 //! Prerequisites are installed on demand (libclang for bindgen, a Python venv from the
 //! pinned `python/requirements.txt`), so both README commands work on a fresh machine.
@@ -248,9 +248,10 @@ fn fmu() -> Result<PathBuf> {
     add("modelDescription.xml", xml.as_bytes())?;
     add(&format!("binaries/linux64/{MODEL}.so"), &binary)?;
     add("documentation/index.html", doc.as_bytes())?;
-    for extra in ["resources/README.txt"] {
-        add(extra, b"WheelsetBogie needs no resources; this folder exists because some importers expect it.\n")?;
-    }
+    add(
+        "resources/README.txt",
+        b"WheelsetBogie needs no resources; this folder exists because some importers expect it.\n",
+    )?;
     zip.finish().map_err(|e| e.to_string())?;
     eprintln!(
         "xtask: packaged {} (GUID {})",
@@ -283,31 +284,6 @@ fn test() -> Result {
         .env("WHEELSET_FMU", &fmu))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn packaged_description_carries_the_template_guid() {
-        let t = std::fs::read_to_string(root().join("modelDescription.xml.in")).unwrap();
-        let xml = model_description(&t, "1.2.3", "2026-01-01T00:00:00Z");
-        assert!(xml.contains(&format!("guid=\"{}\"", guid::guid_of_template(&t))));
-        assert!(!xml.contains("{{"), "a placeholder was left unfilled");
-        let table = variables_table(&t).unwrap();
-        assert!(table.contains("<code>wheel_speed</code>") && table.contains("<code>solver</code>"));
-        // Any change of the interface changes the GUID.
-        let changed = t.replace("name=\"M\"", "name=\"M_in\"");
-        assert_ne!(guid::guid_of_template(&changed), guid::guid_of_template(&t));
-    }
-
-    #[test]
-    fn date_format() {
-        let d = utc_now();
-        assert_eq!(d.len(), 20, "{d}");
-        assert!(d.ends_with('Z') && d.as_bytes()[10] == b'T');
-    }
-}
-
 /// The variables of the description as an HTML table, for the FMU's documentation:
 /// generated from the same file as everything else, so it cannot drift.
 fn variables_table(template: &str) -> Result<String> {
@@ -321,7 +297,9 @@ fn variables_table(template: &str) -> Result<String> {
             .map(|a| {
                 (
                     String::from_utf8_lossy(a.key.as_ref()).into_owned(),
-                    a.unescape_value().map(|v| v.into_owned()).unwrap_or_default(),
+                    a.unescape_value()
+                        .map(|v| v.into_owned())
+                        .unwrap_or_default(),
                 )
             })
             .collect()
@@ -332,7 +310,11 @@ fn variables_table(template: &str) -> Result<String> {
             .map(|(_, v)| v.clone())
             .unwrap_or_default()
     };
-    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    let esc = |s: &str| {
+        s.replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;")
+    };
     loop {
         match reader.read_event().map_err(|e| e.to_string())? {
             Event::Start(e) if e.name().as_ref() == b"ScalarVariable" => current = attr(&e),
@@ -362,4 +344,31 @@ fn variables_table(template: &str) -> Result<String> {
     Ok(format!(
         "<table>\n<tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n{rows}</table>"
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packaged_description_carries_the_template_guid() {
+        let t = std::fs::read_to_string(root().join("modelDescription.xml.in")).unwrap();
+        let xml = model_description(&t, "1.2.3", "2026-01-01T00:00:00Z");
+        assert!(xml.contains(&format!("guid=\"{}\"", guid::guid_of_template(&t))));
+        assert!(!xml.contains("{{"), "a placeholder was left unfilled");
+        let table = variables_table(&t).unwrap();
+        assert!(
+            table.contains("<code>wheel_speed</code>") && table.contains("<code>solver</code>")
+        );
+        // Any change of the interface changes the GUID.
+        let changed = t.replace("name=\"M\"", "name=\"M_in\"");
+        assert_ne!(guid::guid_of_template(&changed), guid::guid_of_template(&t));
+    }
+
+    #[test]
+    fn date_format() {
+        let d = utc_now();
+        assert_eq!(d.len(), 20, "{d}");
+        assert!(d.ends_with('Z') && d.as_bytes()[10] == b'T');
+    }
 }
