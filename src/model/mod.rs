@@ -2,8 +2,11 @@
 //! FMI; the binding in `crate::wheelset` maps variables to these types.
 
 pub mod exact;
+pub mod fundamental;
 pub mod params;
+pub mod perturbation;
 pub mod rk;
+pub mod steady;
 
 pub use exact::{ExactSolver, Outputs};
 pub use params::{Derived, Initial, Params};

@@ -1,0 +1,631 @@
+//! The steady-state (quasi-static) solution, formula (17) of the paper, evaluated
+//! along the fundamental motion.
+//!
+//! # Relative displacement
+//!
+//! ```text
+//! x = x̄ + A(v) cos(θ − φ(v)),
+//! x̄ = a/ω1² + δ v|v|/(R ω1²)                      (= (m1 a + c v|v|)/s)
+//! A(v) = ε R v² / √((R²ω² − v²)² + (Rκv)²)
+//! φ(v) = atan2(Rκv, R²ω² − v²)                     (∈ (0, π) for v > 0; §2 item 10)
+//! ```
+//!
+//! with the current fundamental speed v and acceleration a (physics.md §2 item 10). For
+//! v < 0 the same atan2 gives φ ∈ (−π, 0), which is the steady response to a wheel
+//! turning backwards. κ is the corrected κ1 + k/m2*.
+//!
+//! # Where the wheel is: x1, x2 and the angle θ
+//!
+//! Write μ1 = m1/(m1+m2*), μ2 = m2*/(m1+m2*) and the centre of mass
+//! X_c = μ1 x1 + μ2 x2 = x2 − μ1 x = x1 + μ2 x, so x1 = X_c − μ2 x and
+//! x2 = X_c + μ1 x. Adding (1) and (2) with F eliminated,
+//!
+//! ```text
+//! (m1 + m2*) X_c'' = M/R − c x1'|x1'| + m2* (ε/R) x2'² cos(x2/R).
+//! ```
+//!
+//! The fundamental motion carries the first two terms with x1' replaced by v; in the
+//! steady state x1' − v is O(ε), so the drag difference 2cv(x1' − v) is O(εδ) and is
+//! dropped. The eccentric term is first order: it makes the centre of mass oscillate
+//! about the fundamental motion. At speed v (Ω = v/R, x2' ≈ v, x2/R ≈ θ) the steady
+//! solution of X_h'' = μ2 (ε/R) v² cos θ is
+//!
+//! ```text
+//! X_h = −μ2 ε R cos θ        (= −(m2 e/(m1+m2*)) cos θ, independent of v)
+//! ```
+//!
+//! so X_c = s + X_h, where s is the centre-of-mass position of the fundamental motion
+//! (the solver's state, s(0) = X_c(0)), and
+//!
+//! ```text
+//! x1 = s − μ2 εR cos θ − μ2 x,     x2 = s − μ2 εR cos θ + μ1 x.
+//! ```
+//!
+//! The angle in (17) is the zeroth-order wheel angle (§6 of the paper sets u20 = s):
+//! θ = (s + μ1 x̄)/R, i.e. the wheel position without its O(ε) oscillation. The paper's
+//! cos(s/R − φ) is this with the quasi-static offset μ1 x̄ (micrometres to millimetres)
+//! neglected.
+//!
+//! # Rates
+//!
+//! Every rate is the time derivative along the fundamental motion at constant torque:
+//! v' = a, a' = −2c|v|a/(m1+m2*) ([`super::fundamental::jerk`]), s' = v, so
+//!
+//! ```text
+//! x̄' = a'/ω1² + 2δ|v|a/(Rω1²),   θ' = (v + μ1 x̄')/R,
+//! x' = x̄' + A'(v) a cos(θ − φ) − A sin(θ − φ) (θ' − φ'(v) a),
+//! X_h' = μ2 εR θ' sin θ,   v1 = v + X_h' − μ2 x',   v2 = v + X_h' + μ1 x',
+//! A'(v) = εR (2v D² − v² (R²κ² v − 2v(R²ω² − v²))) / D³,
+//! φ'(v) = Rκ(R²ω² + v²)/D²,   D² = (R²ω² − v²)² + (Rκv)².
+//! ```
+//!
+//! # Contact force
+//!
+//! F = M/R − Θ x2''/R² with x2'' from equation (2) itself (the balance the exact solver
+//! uses), evaluated at the steady state:
+//! m2* x2'' = M/R − s x − k x' + (m2 e/R²) x2'² cos(x2/R). Its mean part is
+//! M/R − s x̄ = m2* a exactly. Its harmonic part, with x_h = Re(X e^{iθ}),
+//! X = εRΩ²/(ω² − Ω² + iκΩ) (this is (17)), is
+//!
+//! ```text
+//! x2_h'' = μ1 x_h'' + X_h'' = Re(εRΩ² (μ2 − μ1 Ω²/(ω² − Ω² + iκΩ)) e^{iθ})
+//!        = Re(εRΩ² (ω1² − Ω² + iκ1Ω)/(ω² − Ω² + iκΩ) e^{iθ})
+//! ```
+//!
+//! using μ1 + μ2 = 1, μ2 ω² = ω1², μ2 κ = κ1. (The same follows from (2):
+//! −ω2² x_h − κ2 x_h' + (ε/R)v² cos θ, since μ1 ω² = ω2² and μ1 κ = κ2.) Hence
+//!
+//! ```text
+//! |F_h| = Θ ε v² √((R²ω1² − v²)² + (Rκ1 v)²) / (R³ √((R²ω² − v²)² + (Rκv)²)),
+//! ```
+//!
+//! [`f_amplitude`]: the eccentric force itself enters x2'' (through X_h''), and the
+//! wheel stands nearly still at Ω = ω1 (the bogie acts as a vibration absorber), where
+//! the force oscillation has a minimum.
+//!
+//! Quasi-static means: v, a change slowly against the oscillation; near the resonance
+//! the dynamic response lags and (17) gives the right amplitude curve but not the
+//! right time signal (physics.md §5). A torque step makes x̄ (and so x) jump.
+
+use super::exact::Outputs;
+use super::fundamental::{acceleration, jerk, Fundamental};
+use super::params::{Derived, Initial, Params};
+use super::rk::{Dop853, IntegrationError, Stats, Tolerance};
+
+/// D = √((R²ω² − v²)² + (Rκv)²) and its two terms X = R²ω² − v², Y = Rκv.
+fn denominator(r: f64, d: &Derived, v: f64) -> (f64, f64, f64) {
+    let x = r * r * d.omega_sq - v * v;
+    let y = r * d.kappa * v;
+    (x.hypot(y), x, y)
+}
+
+fn amplitude_with(r: f64, d: &Derived, v: f64) -> f64 {
+    let (den, _, _) = denominator(r, d, v);
+    d.epsilon * r * v * v / den
+}
+
+fn phase_with(r: f64, d: &Derived, v: f64) -> f64 {
+    let (_, x, y) = denominator(r, d, v);
+    y.atan2(x)
+}
+
+/// Amplitude of the harmonic in formula (17), A(v) = εRv²/√((R²ω² − v²)² + (Rκv)²)
+/// \[m\]. Infinite only for κ = 0 at v = Rω (refused by [`check`]).
+pub fn x_amplitude(p: &Params, v: f64) -> f64 {
+    amplitude_with(p.r, &p.derived(), v)
+}
+
+/// Phase lag φ(v) = atan2(Rκv, R²ω² − v²) of the harmonic in (17) \[rad\]: in (0, π)
+/// for v > 0, π/2 at v = Rω.
+pub fn phase(p: &Params, v: f64) -> f64 {
+    phase_with(p.r, &p.derived(), v)
+}
+
+/// dA/dv \[s\]: with D² = X² + Y², X = R²ω² − v², Y = Rκv,
+/// A' = εR (2v D² − v² (−2vX + R²κ² v)) / D³.
+pub fn x_amplitude_derivative(p: &Params, v: f64) -> f64 {
+    amplitude_derivative_with(p.r, &p.derived(), v)
+}
+
+fn amplitude_derivative_with(r: f64, d: &Derived, v: f64) -> f64 {
+    let (den, x, _) = denominator(r, d, v);
+    let dd2 = -2.0 * v * x + r * r * d.kappa * d.kappa * v; // D·D' = (dD²/dv)/2
+    d.epsilon * r * (2.0 * v * den * den - v * v * dd2) / (den * den * den)
+}
+
+/// dφ/dv = Rκ(R²ω² + v²)/D² [s/m].
+pub fn phase_derivative(p: &Params, v: f64) -> f64 {
+    phase_derivative_with(p.r, &p.derived(), v)
+}
+
+fn phase_derivative_with(r: f64, d: &Derived, v: f64) -> f64 {
+    let (den, _, _) = denominator(r, d, v);
+    r * d.kappa * (r * r * d.omega_sq + v * v) / (den * den)
+}
+
+fn f_amplitude_with(p: &Params, d: &Derived, v: f64) -> f64 {
+    let r = p.r;
+    let (den, _, _) = denominator(r, d, v);
+    let num = (r * r * d.omega1_sq - v * v).hypot(r * d.kappa1 * v);
+    p.theta * d.epsilon * v * v * num / (r * r * r * den)
+}
+
+/// Amplitude of the contact-force oscillation that goes with (17) \[N\]:
+/// |F_h| = Θ ε v² √((R²ω1² − v²)² + (Rκ1v)²) / (R³ √((R²ω² − v²)² + (Rκv)²))
+/// (derivation in the module docs; it includes the eccentric force's own share of x2'').
+pub fn f_amplitude(p: &Params, v: f64) -> f64 {
+    f_amplitude_with(p, &p.derived(), v)
+}
+
+/// Speed at which the (17) amplitude peaks, v* = Rω/√(1 − 2ζ²), ζ = κ/(2ω)
+/// (physics.md §2 item 11); `None` if 2ζ² ≥ 1 (no interior peak).
+pub fn peak_speed(p: &Params) -> Option<f64> {
+    peak_speed_with(p.r, &p.derived())
+}
+
+fn peak_speed_with(r: f64, d: &Derived) -> Option<f64> {
+    let zeta_sq = d.kappa * d.kappa / (4.0 * d.omega_sq);
+    let q = 1.0 - 2.0 * zeta_sq;
+    (q > 0.0).then(|| r * d.omega / q.sqrt())
+}
+
+/// Quasi-static offset x̄ = a/ω1² + δ v|v|/(R ω1²) = (m1 a + c v|v|)/s \[m\].
+pub fn mean_offset(p: &Params, d: &Derived, a: f64, v: f64) -> f64 {
+    a / d.omega1_sq + d.delta * v * v.abs() / (p.r * d.omega1_sq)
+}
+
+/// Refuses parameter sets where (17) is infinite: besides [`Params::validate`], the
+/// damping must be positive (κ = 0 gives an unbounded amplitude at v = Rω).
+pub fn check(p: &Params) -> Result<(), String> {
+    p.validate()?;
+    if p.k > 0.0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "k = {} N.s/m is not allowed for the steady-state solution: without damping formula (17) \
+             has an infinite amplitude at the resonance speed R*omega = {} m/s",
+            p.k,
+            p.derived().v_res
+        ))
+    }
+}
+
+/// The steady-state outputs at fundamental speed `v`, centre-of-mass position `s` and
+/// torque `torque` (module docs). Pure function of its arguments; no allocation.
+pub fn evaluate(p: &Params, d: &Derived, torque: f64, v: f64, s: f64) -> Outputs {
+    let r = p.r;
+    let mu1 = p.m1 / d.total_mass;
+    let mu2 = d.m2_eff / d.total_mass;
+    let a = acceleration(p, d, torque, v);
+    let a_dot = jerk(p, d, torque, v);
+    let xbar = mean_offset(p, d, a, v);
+    let xbar_dot = a_dot / d.omega1_sq + 2.0 * d.delta * v.abs() * a / (r * d.omega1_sq);
+    let theta = (s + mu1 * xbar) / r;
+    let theta_dot = (v + mu1 * xbar_dot) / r;
+    let amp = amplitude_with(r, d, v);
+    let amp_v = amplitude_derivative_with(r, d, v);
+    let phi = phase_with(r, d, v);
+    let phi_v = phase_derivative_with(r, d, v);
+    let (sin_psi, cos_psi) = (theta - phi).sin_cos();
+    let x = xbar + amp * cos_psi;
+    let x_dot = xbar_dot + amp_v * a * cos_psi - amp * sin_psi * (theta_dot - phi_v * a);
+    let (sin_t, cos_t) = theta.sin_cos();
+    let com = s - mu2 * d.epsilon * r * cos_t;
+    let com_dot = v + mu2 * d.epsilon * r * theta_dot * sin_t;
+    let x1 = com - mu2 * x;
+    let x2 = com + mu1 * x;
+    let v1 = com_dot - mu2 * x_dot;
+    let v2 = com_dot + mu1 * x_dot;
+    // Equation (2) with F eliminated, at the steady state.
+    let eccentric = p.m2 * p.e / (r * r) * v2 * v2 * (x2 / r).cos();
+    let a2 = (-p.s * x - p.k * x_dot + eccentric + torque / r) / d.m2_eff;
+    Outputs {
+        x,
+        x_dot,
+        f: torque / r - p.theta * a2 / (r * r),
+        x1,
+        v1,
+        x2,
+        v2,
+        wheel_speed: v2 / r,
+    }
+}
+
+/// Error control for the fundamental motion (v, s): v relative to the resonance
+/// speed, s absolutely to rtol·R (a wheel-phase error), as in
+/// [`super::exact::tolerance`].
+pub fn tolerance(p: &Params, d: &Derived, rtol: f64) -> Tolerance<2> {
+    Tolerance {
+        rtol,
+        nominal: [d.v_res, p.r],
+        relative: [1.0, 0.0],
+    }
+}
+
+/// The steady-state solver: the fundamental motion (v, s) integrated by DOP853, with
+/// (17) and the relations of the module docs evaluated on it. Plain `Copy` data.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SteadySolver {
+    /// (v, s): fundamental speed and centre-of-mass position, s(0) = X_c(0).
+    pub y: [f64; 2],
+    /// Integrator memory (step size, counters).
+    pub integrator: Dop853,
+}
+
+impl SteadySolver {
+    /// The solver at the initial state (`init` as for
+    /// [`super::exact::ExactSolver::new`]): v(0) = (m1 x1'(0) + m2* x2'(0))/(m1+m2*),
+    /// s(0) = (m1 x1(0) + m2* x2(0))/(m1+m2*). Only the centre of mass is taken from
+    /// `init`; the relative motion is the steady state from the start.
+    pub fn new(p: &Params, init: &Initial) -> Self {
+        let d = p.derived();
+        let x2 = p.r * init.phi0;
+        let x1 = x2 - init.x0;
+        let (v1, v2) = (init.v0, init.v0 + init.xdot0);
+        SteadySolver {
+            y: [
+                (p.m1 * v1 + d.m2_eff * v2) / d.total_mass,
+                (p.m1 * x1 + d.m2_eff * x2) / d.total_mass,
+            ],
+            integrator: Dop853::default(),
+        }
+    }
+
+    /// Advances the fundamental motion from t to t_end at constant torque.
+    pub fn advance(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: f64,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        let sys = Fundamental { p, d, torque };
+        self.integrator
+            .integrate(&sys, t, &mut self.y, t_end, &tolerance(p, d, rtol))
+    }
+
+    /// The outputs at the current state and torque ([`evaluate`]).
+    pub fn outputs(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
+        evaluate(p, d, torque, self.y[0], self.y[1])
+    }
+
+    /// Work counters.
+    pub fn stats(&self) -> Stats {
+        self.integrator.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::exact::ExactSolver;
+    use crate::model::perturbation::PerturbationSolver;
+
+    /// Least-squares fit of `y` on the columns (1, t, cos θ, sin θ); returns the
+    /// (cos, sin) coefficients (c1, c2): y ≈ … + c1 cos θ + c2 sin θ, i.e. amplitude
+    /// √(c1² + c2²) and phase lag atan2(c2, c1) for a signal A cos(θ − φ).
+    #[allow(clippy::needless_range_loop)]
+    fn fit(t: &[f64], theta: &[f64], y: &[f64], with_trend: bool) -> (f64, f64) {
+        const M: usize = 4;
+        let mut ata = [[0.0f64; M]; M];
+        let mut aty = [0.0f64; M];
+        let t0 = t[0];
+        let span = t[t.len() - 1] - t0;
+        for i in 0..t.len() {
+            let tt = if with_trend { (t[i] - t0) / span } else { 0.0 };
+            let row = [1.0, tt, theta[i].cos(), theta[i].sin()];
+            for j in 0..M {
+                aty[j] += row[j] * y[i];
+                for k in 0..M {
+                    ata[j][k] += row[j] * row[k];
+                }
+            }
+        }
+        if !with_trend {
+            // Drop the trend column: make its equation trivial.
+            for k in 0..M {
+                ata[1][k] = 0.0;
+                ata[k][1] = 0.0;
+            }
+            ata[1][1] = 1.0;
+            aty[1] = 0.0;
+        }
+        // Gaussian elimination with partial pivoting.
+        for col in 0..M {
+            let piv = (col..M)
+                .max_by(|&a, &b| ata[a][col].abs().total_cmp(&ata[b][col].abs()))
+                .unwrap();
+            ata.swap(col, piv);
+            aty.swap(col, piv);
+            for row in col + 1..M {
+                let f = ata[row][col] / ata[col][col];
+                for k in col..M {
+                    ata[row][k] -= f * ata[col][k];
+                }
+                aty[row] -= f * aty[col];
+            }
+        }
+        let mut sol = [0.0f64; M];
+        for row in (0..M).rev() {
+            let mut acc = aty[row];
+            for k in row + 1..M {
+                acc -= ata[row][k] * sol[k];
+            }
+            sol[row] = acc / ata[row][row];
+        }
+        (sol[2], sol[3])
+    }
+
+    /// Harmonic coefficients (cos, sin) against the wheel angle x2/R of the signals
+    /// x, F, v1, v2, plus the mean wheelset speed over the window.
+    struct Harmonics {
+        x: (f64, f64),
+        f: (f64, f64),
+        v1: (f64, f64),
+        v2: (f64, f64),
+        v_mean: f64,
+    }
+
+    fn harmonics(samples: &[(f64, Outputs)], r: f64, with_trend: bool) -> Harmonics {
+        let t: Vec<f64> = samples.iter().map(|s| s.0).collect();
+        let th: Vec<f64> = samples.iter().map(|s| s.1.x2 / r).collect();
+        let pick =
+            |g: fn(&Outputs) -> f64| -> Vec<f64> { samples.iter().map(|s| g(&s.1)).collect() };
+        let v2 = pick(|o| o.v2);
+        Harmonics {
+            x: fit(&t, &th, &pick(|o| o.x), with_trend),
+            f: fit(&t, &th, &pick(|o| o.f), with_trend),
+            v1: fit(&t, &th, &pick(|o| o.v1), with_trend),
+            v2: fit(&t, &th, &v2, with_trend),
+            v_mean: v2.iter().sum::<f64>() / v2.len() as f64,
+        }
+    }
+
+    fn amp((c1, c2): (f64, f64)) -> f64 {
+        c1.hypot(c2)
+    }
+
+    fn lag((c1, c2): (f64, f64)) -> f64 {
+        c2.atan2(c1)
+    }
+
+    /// |a − b|/|b| for two harmonics as complex numbers.
+    fn rel_diff(a: (f64, f64), b: (f64, f64)) -> f64 {
+        (a.0 - b.0).hypot(a.1 - b.1) / amp(b)
+    }
+
+    /// A run at constant speed v: M = c R v² and the static offset δv²/(Rω1²) at the
+    /// start. After `settle` seconds, samples over `periods` wheel revolutions.
+    fn constant_speed_run<S>(
+        mut solver: S,
+        mut step: impl FnMut(&mut S, f64, &mut f64, f64),
+        out: impl Fn(&S) -> Outputs,
+        v: f64,
+        r: f64,
+        settle: f64,
+        periods: f64,
+    ) -> Vec<(f64, Outputs)> {
+        let period = 2.0 * std::f64::consts::PI * r / v;
+        let per = 48;
+        let n = (periods * per as f64) as usize;
+        let mut t = 0.0;
+        step(&mut solver, 0.0, &mut t, settle);
+        let mut samples = Vec::with_capacity(n);
+        for i in 1..=n {
+            let t1 = settle + period * i as f64 / per as f64;
+            step(&mut solver, 0.0, &mut t, t1);
+            samples.push((t1, out(&solver)));
+        }
+        samples
+    }
+
+    fn exact_harmonics(p: &Params, v: f64) -> Harmonics {
+        let d = p.derived();
+        let torque = p.c * p.r * v * v;
+        let init = Initial {
+            v0: v,
+            x0: mean_offset(p, &d, 0.0, v),
+            xdot0: 0.0,
+            phi0: 0.0,
+        };
+        let samples = constant_speed_run(
+            ExactSolver::new(p, &init),
+            |s, _, t, t1| s.advance(p, &d, torque, 1e-11, t, t1).unwrap(),
+            |s| s.outputs(p, &d, torque),
+            v,
+            p.r,
+            14.0,
+            40.0,
+        );
+        harmonics(&samples, p.r, true)
+    }
+
+    /// The steady solver's own harmonics at speed v over one revolution.
+    fn steady_harmonics(p: &Params, v: f64) -> Harmonics {
+        let d = p.derived();
+        let torque = p.c * p.r * v * v; // a = 0 exactly
+        let n = 96;
+        let samples: Vec<(f64, Outputs)> = (0..n)
+            .map(|i| {
+                let s = 2.0 * std::f64::consts::PI * p.r * i as f64 / n as f64;
+                (i as f64, evaluate(p, &d, torque, v, s))
+            })
+            .collect();
+        harmonics(&samples, p.r, false)
+    }
+
+    /// Formula (17) against the exact model at constant speed below, at and above the
+    /// resonance: amplitude and phase of x against the wheel angle x2/R, and the
+    /// force, bogie and wheelset speed harmonics of the steady solver.
+    #[test]
+    fn steady_state_matches_exact_at_constant_speed() {
+        let p = Params::default();
+        let d = p.derived();
+        for v in [12.0, d.v_res, 28.0] {
+            let ex = exact_harmonics(&p, v);
+            // The O(ε²) mean eccentric force drifts the speed slightly (physics.md §3):
+            // evaluate the formulas at the measured mean speed.
+            let vm = ex.v_mean;
+            let (a_ex, a_17) = (amp(ex.x), x_amplitude(&p, vm));
+            let (p_ex, p_17) = (lag(ex.x), phase(&p, vm));
+            let (f_ex, f_17) = (amp(ex.f), f_amplitude(&p, vm));
+            let st = steady_harmonics(&p, vm);
+            let errs = [
+                (a_ex - a_17).abs() / a_17,
+                (p_ex - p_17).abs() / p_17,
+                (f_ex - f_17).abs() / f_17,
+                rel_diff(st.x, ex.x),
+                rel_diff(st.f, ex.f),
+                rel_diff(st.v1, ex.v1),
+                rel_diff(st.v2, ex.v2),
+            ];
+            eprintln!(
+                "v = {v:.3} (mean {vm:.5}): A exact {a_ex:e} (17) {a_17:e}; phi exact {p_ex:.6} (17) {p_17:.6}; \
+                 |F_h| exact {f_ex:.3} formula {f_17:.3}; |v1_h| {:e} |v2_h| {:e}; rel errors \
+                 [A, phi, F, x, F, v1, v2] = {errs:?}",
+                amp(ex.v1),
+                amp(ex.v2)
+            );
+            for (i, e) in errs.iter().enumerate() {
+                assert!(*e < 1e-3, "v = {v}: error {i} = {e:e}");
+            }
+        }
+    }
+
+    /// The printed κ2 = k/m2 against the corrected k/m2*: the exact model's peak
+    /// amplitude (constant speed at the peak speed) agrees with the corrected (17) and
+    /// with the corrected perturbation solver, while the printed κ2 gives about half.
+    #[test]
+    fn kappa2_correction_is_pinned_by_the_exact_model() {
+        let p = Params::default();
+        let d = p.derived();
+        let mut printed = d;
+        printed.kappa2 = p.k / p.m2;
+        printed.kappa = printed.kappa1 + printed.kappa2;
+        printed.lambda_sq = 4.0 * printed.omega_sq - printed.kappa * printed.kappa;
+
+        let v_pk = peak_speed(&p).unwrap();
+        let v_pk_printed = peak_speed_with(p.r, &printed).unwrap();
+        let a_corr = amplitude_with(p.r, &d, v_pk);
+        let a_printed = amplitude_with(p.r, &printed, v_pk_printed);
+        let ex = exact_harmonics(&p, v_pk);
+        let a_ex = amp(ex.x);
+
+        // The perturbation solver at the same constant speed, with each Derived.
+        let pert = |dd: &Derived| {
+            let torque = p.c * p.r * v_pk * v_pk;
+            let init = Initial {
+                v0: v_pk,
+                x0: mean_offset(&p, dd, 0.0, v_pk),
+                xdot0: 0.0,
+                phi0: 0.0,
+            };
+            let samples = constant_speed_run(
+                PerturbationSolver::new(&p, &init),
+                |s, _, t, t1| s.advance(&p, dd, torque, 1e-11, t, t1).unwrap(),
+                |s| s.outputs(&p, dd, torque),
+                v_pk,
+                p.r,
+                14.0,
+                40.0,
+            );
+            amp(harmonics(&samples, p.r, true).x)
+        };
+        let (pt_corr, pt_printed) = (pert(&d), pert(&printed));
+        eprintln!(
+            "peak: exact {a_ex:e} at {v_pk:.4} m/s; (17) corrected {a_corr:e}, printed {a_printed:e} \
+             at {v_pk_printed:.4}; perturbation corrected {pt_corr:e}, printed {pt_printed:e}; \
+             ratios printed/exact: (17) {:.4}, perturbation {:.4}",
+            a_printed / a_ex,
+            pt_printed / a_ex
+        );
+        assert!((a_corr / a_ex - 1.0).abs() < 1e-3);
+        assert!((pt_corr / a_ex - 1.0).abs() < 1e-3);
+        assert!((0.45..0.65).contains(&(a_printed / a_ex)));
+        assert!((0.45..0.65).contains(&(pt_printed / a_ex)));
+    }
+
+    /// The rates are the time derivatives of the positions along the motion: central
+    /// differences of x, x1, x2 on the integrated fundamental motion (accelerating,
+    /// near the resonance, where A and φ change fastest with v).
+    #[test]
+    fn rates_are_derivatives_along_the_motion() {
+        let p = Params {
+            c: 5.0,
+            ..Default::default()
+        };
+        let d = p.derived();
+        let torque = 6000.0;
+        let init = Initial {
+            v0: 19.3,
+            x0: 0.0,
+            xdot0: 0.0,
+            phi0: 0.2,
+        };
+        let h = 1e-5;
+        let mut s = SteadySolver::new(&p, &init);
+        let mut t = 0.0;
+        for k in 1..=20 {
+            let t_mid = 0.05 * k as f64;
+            s.advance(&p, &d, torque, 1e-13, &mut t, t_mid - h).unwrap();
+            let lo = s.outputs(&p, &d, torque);
+            s.advance(&p, &d, torque, 1e-13, &mut t, t_mid).unwrap();
+            let mid = s.outputs(&p, &d, torque);
+            s.advance(&p, &d, torque, 1e-13, &mut t, t_mid + h).unwrap();
+            let hi = s.outputs(&p, &d, torque);
+            let fd = |g: fn(&Outputs) -> f64| (g(&hi) - g(&lo)) / (2.0 * h);
+            let checks = [
+                (fd(|o| o.x), mid.x_dot, 46.0 * 3e-3),
+                (fd(|o| o.x1), mid.v1, 20.0),
+                (fd(|o| o.x2), mid.v2, 20.0),
+            ];
+            for (i, (num, ana, scale)) in checks.iter().enumerate() {
+                assert!(
+                    (num - ana).abs() < 1e-6 * scale,
+                    "t = {t_mid}: rate {i}: finite difference {num} vs {ana}"
+                );
+            }
+        }
+    }
+
+    /// Closed-form checks of the formulas: phase π/2 at Rω, the peak at v*, the
+    /// derivatives against finite differences, the force amplitude's limits, and the
+    /// sign convention for v < 0.
+    #[test]
+    fn formula_properties() {
+        let p = Params::default();
+        let d = p.derived();
+        assert!((phase(&p, d.v_res) - std::f64::consts::FRAC_PI_2).abs() < 1e-14);
+        let v_pk = peak_speed(&p).unwrap();
+        assert!((v_pk - 19.75).abs() < 0.01, "{v_pk}");
+        assert!((x_amplitude(&p, v_pk) - 2.62e-3).abs() < 0.01e-3);
+        for dv in [-1e-3, 1e-3] {
+            assert!(x_amplitude(&p, v_pk + dv) < x_amplitude(&p, v_pk));
+        }
+        for v in [3.0, 15.0, 19.7, 25.0, 40.0] {
+            let h = 1e-6;
+            let fd_a = (x_amplitude(&p, v + h) - x_amplitude(&p, v - h)) / (2.0 * h);
+            let fd_p = (phase(&p, v + h) - phase(&p, v - h)) / (2.0 * h);
+            assert!((fd_a - x_amplitude_derivative(&p, v)).abs() < 1e-7 * fd_a.abs().max(1e-6));
+            assert!((fd_p - phase_derivative(&p, v)).abs() < 1e-6 * fd_p.abs());
+        }
+        // Far above resonance the ratio of the two polynomials tends to 1, so the
+        // force amplitude tends to Θ ε v²/R³ (the wheel oscillates by εR against the
+        // rigid rest: x2_h → −μ2 εR − μ1 εR = −εR, X = −εR).
+        let v = 1e4;
+        let lim = p.theta * d.epsilon * v * v / p.r.powi(3);
+        assert!((f_amplitude(&p, v) / lim - 1.0).abs() < 1e-3);
+        // The anti-resonance at Ω = ω1: the force amplitude has a local minimum there.
+        let v1 = p.r * d.omega1_sq.sqrt();
+        assert!(f_amplitude(&p, v1) < f_amplitude(&p, 0.9 * v1));
+        assert!(f_amplitude(&p, v1) < f_amplitude(&p, 1.1 * v1));
+        // Backwards: same amplitude, opposite phase.
+        assert_eq!(x_amplitude(&p, -12.0), x_amplitude(&p, 12.0));
+        assert!((phase(&p, -12.0) + phase(&p, 12.0)).abs() < 1e-15);
+        assert!(check(&p).is_ok());
+        let p0 = Params { k: 0.0, ..p };
+        assert!(check(&p0).unwrap_err().contains("infinite amplitude"));
+    }
+}
