@@ -1310,3 +1310,105 @@ macro_rules! export_fmi2 {
         pub use fmi2_exports::*;
     };
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fmi::snapshot::{DecodeError, Decoder, Encoder};
+    use crate::fmi::vars::{VarInfo, VariableStore};
+    use crate::fmi::StepFailure;
+
+    #[derive(Clone, Copy, Default, Debug)]
+    struct NoVariables;
+    impl VariableStore for NoVariables {
+        const VARIABLES: &'static [VarInfo] = &[];
+        fn lookup(_: BaseType, _: u32) -> Option<&'static VarInfo> {
+            None
+        }
+        fn get_real(&self, _: u32) -> Option<f64> {
+            None
+        }
+        fn set_real(&mut self, _: u32, _: f64) -> bool {
+            false
+        }
+        fn get_integer(&self, _: u32) -> Option<i32> {
+            None
+        }
+        fn set_integer(&mut self, _: u32, _: i32) -> bool {
+            false
+        }
+        fn encode(&self, _: &mut Encoder) {}
+        fn decode(_: &mut Decoder) -> Result<Self, DecodeError> {
+            Ok(NoVariables)
+        }
+    }
+
+    /// A model whose step panics, to prove the guard at the C boundary.
+    #[derive(Clone)]
+    struct Panicking(NoVariables);
+    impl Model for Panicking {
+        type Variables = NoVariables;
+        const MODEL_IDENTIFIER: &'static str = "Panicking";
+        const GUID: &'static str = "{panicking}";
+        const LOG_CATEGORIES: &'static [&'static str] =
+            &["logStatusError", "logStatusWarning", "logCalls", "logAll"];
+        const DEFAULT_TOLERANCE: f64 = 1e-6;
+        fn new() -> Self {
+            Panicking(NoVariables)
+        }
+        fn variables(&self) -> &NoVariables {
+            &self.0
+        }
+        fn variables_mut(&mut self) -> &mut NoVariables {
+            &mut self.0
+        }
+        fn validate(_: &NoVariables) -> Result<(), String> {
+            Ok(())
+        }
+        fn set_tolerance(&mut self, _: f64) {}
+        fn initialize(&mut self) {}
+        fn update_outputs(&mut self) {}
+        fn do_step(&mut self, _: f64, _: f64) -> Result<(), StepFailure> {
+            panic!("deliberate panic in do_step")
+        }
+        fn encode(&self, _: &mut Encoder) {}
+        fn decode(_: &mut Decoder) -> Result<Self, DecodeError> {
+            Ok(Panicking(NoVariables))
+        }
+    }
+
+    #[test]
+    fn a_panic_becomes_fmi2_fatal_and_only_free_instance_remains() {
+        let callbacks = fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: ptr::null_mut(),
+        };
+        let guid = CString::new(Panicking::GUID).unwrap();
+        unsafe {
+            let c = instantiate::<Panicking>(
+                c"p".as_ptr(),
+                fmi2Type_fmi2CoSimulation,
+                guid.as_ptr(),
+                ptr::null(),
+                &callbacks,
+                0,
+                0,
+            );
+            assert!(!c.is_null());
+            assert_eq!(
+                setup_experiment::<Panicking>(c, 0, 0.0, 0.0, 0, 0.0),
+                fmi2Status_fmi2OK
+            );
+            assert_eq!(enter_initialization_mode::<Panicking>(c), fmi2Status_fmi2OK);
+            assert_eq!(exit_initialization_mode::<Panicking>(c), fmi2Status_fmi2OK);
+            assert_eq!(do_step::<Panicking>(c, 0.0, 0.1, 0), fmi2Status_fmi2Fatal);
+            // Fatal: everything but fmi2FreeInstance is refused.
+            assert_eq!(do_step::<Panicking>(c, 0.0, 0.1, 0), fmi2Status_fmi2Error);
+            assert_eq!(reset::<Panicking>(c), fmi2Status_fmi2Error);
+            free_instance::<Panicking>(c);
+        }
+    }
+}
