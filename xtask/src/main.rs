@@ -98,6 +98,17 @@ fn apt_install(packages: &[&str], why: &str) -> Result {
 }
 
 /// bindgen (through fmi-sys) needs libclang at build time.
+/// Whether a file name is one that bindgen's clang-sys loads: `libclang.so`,
+/// `libclang.so.N`, `libclang-N.so`, `libclang-N.so.M` (not `libclang-cpp.so.N`, the
+/// C++ library that Debian installs without the C one).
+fn is_libclang(name: &str) -> bool {
+    name == "libclang.so"
+        || name.starts_with("libclang.so.")
+        || name.strip_prefix("libclang-").is_some_and(|rest| {
+            rest.starts_with(|c: char| c.is_ascii_digit()) && rest.contains(".so")
+        })
+}
+
 fn ensure_libclang() -> Result {
     if std::env::var_os("LIBCLANG_PATH").is_some() {
         return Ok(());
@@ -117,7 +128,7 @@ fn ensure_libclang() -> Result {
     .any(|d| {
         std::fs::read_dir(d).is_ok_and(|rd| {
             rd.flatten()
-                .any(|e| e.file_name().to_string_lossy().starts_with("libclang"))
+                .any(|e| is_libclang(&e.file_name().to_string_lossy()))
         })
     }) || Command::new("sh")
         .args(["-c", "ldconfig -p | grep -q 'libclang[-.0-9]*so'"])
@@ -349,6 +360,26 @@ fn variables_table(template: &str) -> Result<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn libclang_names() {
+        for yes in [
+            "libclang.so",
+            "libclang.so.1",
+            "libclang-14.so",
+            "libclang-14.so.1",
+        ] {
+            assert!(is_libclang(yes), "{yes}");
+        }
+        for no in [
+            "libclang-cpp.so.14",
+            "libclang-cpp.so",
+            "libclangBasic.a",
+            "libclang.a",
+        ] {
+            assert!(!is_libclang(no), "{no}");
+        }
+    }
 
     #[test]
     fn packaged_description_carries_the_template_guid() {
