@@ -356,6 +356,10 @@ fn generate(
     .unwrap();
     writeln!(w, "pub static VARIABLES: &[VarInfo] = &[").unwrap();
     for v in vars {
+        let items_expr = match v.declared_type.as_ref() {
+            Some(t) if v.kind == "Enumeration" => format!("{}::ITEMS", t.to_lowercase()),
+            _ => "&[]".to_string(),
+        };
         let (min, max) = if v.kind == "Enumeration" {
             let items = &enums[v.declared_type.as_ref().unwrap()];
             let lo = items.iter().map(|i| i.1).min().unwrap();
@@ -374,7 +378,7 @@ fn generate(
         };
         writeln!(
             w,
-            "    VarInfo {{ index: {}, name: {:?}, value_reference: {}, base_type: BaseType::{}, causality: Causality::{}, variability: Variability::{}, start: {}, min: {}, max: {}, unit: {:?}, description: {:?} }},",
+            "    VarInfo {{ index: {}, name: {:?}, value_reference: {}, base_type: BaseType::{}, causality: Causality::{}, variability: Variability::{}, start: {}, min: {}, max: {}, items: {}, unit: {:?}, description: {:?} }},",
             v.index,
             v.name,
             v.vr,
@@ -384,6 +388,7 @@ fn generate(
             opt_f64(&v.start),
             opt_f64(&min),
             opt_f64(&max),
+            items_expr,
             v.unit.as_deref().unwrap_or(""),
             v.description
         )

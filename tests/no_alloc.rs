@@ -8,7 +8,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::*;
-use wheelset_bogie::wheelset::variables::vr;
+use wheelset_bogie::wheelset::variables::{solver, vr};
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
@@ -32,30 +32,37 @@ static A: Counting = Counting;
 
 #[test]
 fn do_step_does_not_allocate() {
-    let f = Fmu::new();
-    f.start();
-    let vrs = OUTPUTS;
-    let mut out = [0.0; 8];
-    // Warm up (first step picks the initial step size), then count.
-    assert_eq!(f.step(0.0, 0.001), OK);
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    let mut steps = 0;
-    for k in 1..20_000 {
-        let t = k as f64 * 0.005;
-        let m = [1500.0 + (k % 7) as f64];
-        let s = unsafe { wheelset_bogie::fmi2SetReal(f.c, [vr::M].as_ptr(), 1, m.as_ptr()) };
-        assert_eq!(s, OK);
-        assert_eq!(f.step(t - 0.004, 0.005), OK, "{}", f.last_error());
-        let s = unsafe { wheelset_bogie::fmi2GetReal(f.c, vrs.as_ptr(), 8, out.as_mut_ptr()) };
-        assert_eq!(s, OK);
-        steps += 1;
+    let mut total_steps = 0;
+    let mut allocations = 0;
+    for &(name, solver) in solver::ITEMS {
+        let f = Fmu::new();
+        assert_eq!(f.set_int(&[vr::solver], &[solver]), OK, "{name}");
+        f.start();
+        let vrs = OUTPUTS;
+        let mut out = [0.0; OUTPUTS.len()];
+        // Warm up (first step picks the initial step size), then count.
+        assert_eq!(f.step(0.0, 0.001), OK);
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for k in 1..5_000 {
+            let t = k as f64 * 0.005;
+            let m = [1500.0 + (k % 7) as f64];
+            let s = unsafe { wheelset_bogie::fmi2SetReal(f.c, [vr::M].as_ptr(), 1, m.as_ptr()) };
+            assert_eq!(s, OK);
+            assert_eq!(f.step(t - 0.004, 0.005), OK, "{name}: {}", f.last_error());
+            let s = unsafe {
+                wheelset_bogie::fmi2GetReal(f.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
+            };
+            assert_eq!(s, OK);
+            total_steps += 1;
+        }
+        let n = ALLOCATIONS.load(Ordering::SeqCst) - before;
+        eprintln!("{name}: {n} allocations");
+        allocations += n;
     }
     let after = ALLOCATIONS.load(Ordering::SeqCst);
     assert_eq!(
-        after - before,
-        0,
-        "{} allocations in {steps} steps",
-        after - before
+        allocations, 0,
+        "{allocations} allocations in {total_steps} steps"
     );
     // The counter does count: an allocation shows up.
     let v = vec![1u8; 16];

@@ -1,10 +1,12 @@
-//! The exact solver against what is known independently of it: closed forms of the
-//! linear cases, the momentum balance, the fundamental motion's tanh solution, and the
-//! paper's formula (17) at constant speed, below, at and above resonance.
+//! The solvers against what is known independently of them: closed forms of the
+//! linear cases (every dynamic solver), the momentum balance, the fundamental motion's
+//! tanh solution (every solver's `v_fund`), and the paper's formula (17) at constant
+//! speed, below, at and above resonance.
 
 #![allow(clippy::needless_range_loop)] // index-style linear algebra reads better here
 
-use wheelset_bogie::model::{ExactSolver, Initial, Params};
+use wheelset_bogie::model::fundamental::closed_form;
+use wheelset_bogie::model::{AllOutputs, ExactSolver, Initial, Params, Solver, SolverKind};
 
 fn run_to(
     p: &Params,
@@ -27,9 +29,32 @@ fn run_to(
     out
 }
 
+/// Outputs of the solver `kind` every `dt` up to `t_end` at constant torque.
+fn run_solver(
+    kind: SolverKind,
+    p: &Params,
+    init: Initial,
+    torque: f64,
+    t_end: f64,
+    dt: f64,
+) -> Vec<(f64, AllOutputs)> {
+    let d = p.derived();
+    let mut s = Solver::new(kind, p, &init);
+    let mut t = 0.0;
+    let n = (t_end / dt).round() as usize;
+    (1..=n)
+        .map(|k| {
+            s.advance(p, &d, torque, 1e-12, &mut t, k as f64 * dt)
+                .unwrap();
+            (t, s.outputs(p, &d, torque))
+        })
+        .collect()
+}
+
 /// e = c = 0: the relative motion is the damped linear oscillator
 /// x'' + κx' + ω²x = (ω/ω1)² a with constant a = M/(R(m1 + m2*)), whose solution is
-/// x_s + e^{−κt/2}(C1 cos(λt/2) + C2 sin(λt/2)), x_s = a/ω1².
+/// x_s + e^{−κt/2}(C1 cos(λt/2) + C2 sin(λt/2)), x_s = a/ω1². The exact solver and
+/// both perturbation series (exact here: every correction vanishes) must give it.
 #[test]
 fn linear_case_matches_the_damped_oscillator_closed_form() {
     let p = Params {
@@ -51,14 +76,58 @@ fn linear_case_matches_the_damped_oscillator_closed_form() {
     let lambda = d.lambda_sq.sqrt();
     let c1 = x0 - xs;
     let c2 = (d.kappa * c1 + 2.0 * xd0) / lambda;
-    let mut worst: f64 = 0.0;
-    for (t, y) in run_to(&p, init, torque, 1e-12, 5.0, 0.01) {
-        let env = (-d.kappa * t / 2.0).exp();
-        let x = xs + env * (c1 * (lambda * t / 2.0).cos() + c2 * (lambda * t / 2.0).sin());
-        worst = worst.max((y[2] - x).abs());
+    for kind in [
+        SolverKind::Exact,
+        SolverKind::Perturbation,
+        SolverKind::PerturbationCorrected,
+    ] {
+        let mut worst: f64 = 0.0;
+        for (t, o) in run_solver(kind, &p, init, torque, 5.0, 0.01) {
+            let env = (-d.kappa * t / 2.0).exp();
+            let x = xs + env * (c1 * (lambda * t / 2.0).cos() + c2 * (lambda * t / 2.0).sin());
+            worst = worst.max((o.motion.x - x).abs());
+        }
+        // Against an amplitude of 2 mm.
+        assert!(
+            worst < 1e-12,
+            "{kind:?}: max |x − closed form| = {worst:e} m"
+        );
     }
-    // Against an amplitude of 2 mm.
-    assert!(worst < 1e-12, "max |x − closed form| = {worst:e} m");
+}
+
+/// Every solver's `v_fund` is the fundamental motion from the centre-of-mass speed:
+/// the tanh closed form of `fundamental::closed_form`, with GPE and drag present.
+#[test]
+fn v_fund_is_the_fundamental_motion_under_every_solver() {
+    let p = Params {
+        e: 2e-3,
+        c: 5.0,
+        ..Default::default()
+    };
+    let d = p.derived();
+    let torque = 3000.0;
+    let init = Initial {
+        v0: 10.0,
+        x0: 1e-3,
+        xdot0: 0.05,
+        phi0: 0.0,
+    };
+    let v_com0 = init.v0 + d.m2_eff / d.total_mass * init.xdot0;
+    for kind in [
+        SolverKind::Exact,
+        SolverKind::Perturbation,
+        SolverKind::SteadyState,
+    ] {
+        let mut worst: f64 = 0.0;
+        for (t, o) in run_solver(kind, &p, init, torque, 30.0, 0.5) {
+            let (v, _) = closed_form(&p, &d, torque, v_com0, t).unwrap();
+            worst = worst.max((o.v_fund - v).abs());
+        }
+        assert!(
+            worst < 1e-9,
+            "{kind:?}: max |v_fund − tanh| = {worst:e} m/s"
+        );
+    }
 }
 
 /// With c = 0 no external force but M/R and the eccentric force acts: for e = 0 the

@@ -70,6 +70,8 @@ pub struct VarInfo {
     pub min: Option<f64>,
     /// Inclusive maximum, if declared (for an Enumeration: the largest item).
     pub max: Option<f64>,
+    /// (name, value) of each item of an Enumeration's type; empty for other types.
+    pub items: &'static [(&'static str, i32)],
     /// Unit name, "" when none.
     pub unit: &'static str,
     /// Description.
@@ -94,8 +96,24 @@ impl VarInfo {
         }
     }
 
-    /// Checks a value against the declared range; `Err` says what is allowed.
+    /// Checks a value against the declared range (for an Enumeration: its items);
+    /// `Err` says what is allowed.
     pub fn check_range(&self, value: f64) -> Result<(), String> {
+        if !self.items.is_empty() {
+            if self.items.iter().any(|&(_, v)| f64::from(v) == value) {
+                return Ok(());
+            }
+            let allowed: Vec<String> = self
+                .items
+                .iter()
+                .map(|(name, v)| format!("{v} ({name})"))
+                .collect();
+            return Err(format!(
+                "{} = {value} names no item of its enumeration: it must be one of {}",
+                self.name,
+                allowed.join(", ")
+            ));
+        }
         let below = self.min.is_some_and(|m| value < m);
         let above = self.max.is_some_and(|m| value > m);
         if below || above {

@@ -4,6 +4,7 @@
 //! State y = (x1, v1, x, ẋ) with x = x2 − x1: x is millimetres while x1 and x2 grow to
 //! kilometres, and integrating x directly keeps its error independent of |x1|.
 
+use super::fundamental::FundamentalMotion;
 use super::params::{Derived, Initial, Params};
 use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
 
@@ -80,6 +81,10 @@ pub struct ExactSolver {
     pub y: [f64; 4],
     /// Integrator memory (step size, counters).
     pub integrator: Dop853,
+    /// The fundamental motion driven by the same torque, integrated on its own (it is
+    /// not part of the exact model; its own error control keeps y's steps unchanged),
+    /// for the `v_fund` output and the resonance curve outputs that follow from it.
+    pub fundamental: FundamentalMotion,
 }
 
 /// Error control for (x1, v1, x, ẋ): x1 absolutely to rtol·R (its error is a wheel
@@ -99,6 +104,7 @@ impl ExactSolver {
         ExactSolver {
             y: [x2 - init.x0, init.v0, init.x0, init.xdot0],
             integrator: Dop853::default(),
+            fundamental: FundamentalMotion::new(p, init),
         }
     }
 
@@ -112,9 +118,26 @@ impl ExactSolver {
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
+        // On failure both parts are left at the same time: the companion first (if it
+        // fails, nothing has moved), then y, and the companion is re-run to where y
+        // stopped if y fails.
+        let (t0, saved) = (*t, self.fundamental);
+        let mut tf = t0;
+        if let Err(e) = self.fundamental.advance(p, d, torque, rtol, &mut tf, t_end) {
+            self.fundamental = saved;
+            return Err(e);
+        }
         let eq = Equations { p, d, torque };
-        self.integrator
-            .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
+        let r = self
+            .integrator
+            .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol));
+        if r.is_err() {
+            self.fundamental = saved;
+            let mut tf = t0;
+            // Reaching an earlier time than before cannot fail where it succeeded.
+            let _ = self.fundamental.advance(p, d, torque, rtol, &mut tf, *t);
+        }
+        r
     }
 
     /// The outputs at the current state and torque.
@@ -134,9 +157,14 @@ impl ExactSolver {
         }
     }
 
-    /// Work counters.
+    /// Work counters of the exact equations (not of the companion).
     pub fn stats(&self) -> Stats {
         self.integrator.stats
+    }
+
+    /// Fundamental-motion speed [m/s].
+    pub fn fundamental_speed(&self) -> f64 {
+        self.fundamental.speed()
     }
 }
 

@@ -9,8 +9,8 @@
 //! The drag is written c·v|v| (= the paper's c v² for v > 0) so that it opposes the
 //! motion in both directions, as in the exact solver.
 
-use super::params::{Derived, Params};
-use super::rk::OdeSystem;
+use super::params::{Derived, Initial, Params};
+use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
 
 /// Acceleration a of the fundamental motion at speed `v` and torque `torque` [m/s²].
 pub fn acceleration(p: &Params, d: &Derived, torque: f64, v: f64) -> f64 {
@@ -38,6 +38,123 @@ impl OdeSystem<2> for Fundamental<'_> {
         dy[0] = acceleration(self.p, self.d, self.torque, y[0]);
         dy[1] = y[0];
     }
+}
+
+/// Error control for the fundamental motion (v, s): v relative to the resonance
+/// speed, s absolutely to rtol·R (a wheel-phase error), as in
+/// [`super::exact::tolerance`].
+pub fn tolerance(p: &Params, d: &Derived, rtol: f64) -> Tolerance<2> {
+    Tolerance {
+        rtol,
+        nominal: [d.v_res, p.r],
+        relative: [1.0, 0.0],
+    }
+}
+
+/// The fundamental motion integrated by DOP853: the steady-state solver's whole state,
+/// and the exact solver's companion for the `v_fund` output. Plain `Copy` data.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FundamentalMotion {
+    /// (v, s): fundamental speed and centre-of-mass position, s(0) = X_c(0).
+    pub y: [f64; 2],
+    /// Integrator memory (step size, counters).
+    pub integrator: Dop853,
+}
+
+impl FundamentalMotion {
+    /// The motion of the centre of mass of the initial state (`init` as for
+    /// [`super::exact::ExactSolver::new`]): v(0) = (m1 x1'(0) + m2* x2'(0))/(m1+m2*),
+    /// s(0) = (m1 x1(0) + m2* x2(0))/(m1+m2*) (physics.md §2 item 8).
+    pub fn new(p: &Params, init: &Initial) -> Self {
+        let d = p.derived();
+        let x2 = p.r * init.phi0;
+        let x1 = x2 - init.x0;
+        let (v1, v2) = (init.v0, init.v0 + init.xdot0);
+        FundamentalMotion {
+            y: [
+                (p.m1 * v1 + d.m2_eff * v2) / d.total_mass,
+                (p.m1 * x1 + d.m2_eff * x2) / d.total_mass,
+            ],
+            integrator: Dop853::default(),
+        }
+    }
+
+    /// Advances from t to t_end at constant torque: in closed form ([`propagate`]) where
+    /// there is one, else by DOP853.
+    pub fn advance(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: f64,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        if let Some((v, ds)) = propagate(p, d, torque, self.y[0], t_end - *t) {
+            if v.is_finite() && ds.is_finite() {
+                self.y = [v, self.y[1] + ds];
+                *t = t_end;
+                return Ok(());
+            }
+        }
+        let sys = Fundamental { p, d, torque };
+        self.integrator
+            .integrate(&sys, t, &mut self.y, t_end, &tolerance(p, d, rtol))
+    }
+
+    /// Fundamental speed v [m/s].
+    pub fn speed(&self) -> f64 {
+        self.y[0]
+    }
+
+    /// Centre-of-mass position s \[m\].
+    pub fn position(&self) -> f64 {
+        self.y[1]
+    }
+
+    /// Work counters.
+    pub fn stats(&self) -> Stats {
+        self.integrator.stats
+    }
+}
+
+/// The fundamental motion over `h` at constant torque from speed `v0`, in closed form:
+/// (v(h), s(h) − s(0)), or `None` where the drag changes sign on the way (M < 0 or
+/// v0 < 0 with c > 0).
+///
+/// With w = v/v_t, v_t = √(M/(cR)), τ = m/(c v_t), the ODE is w' = (1 − w²)/τ, whose
+/// flow is the tanh addition formula, for every w0 ≥ 0 (below, at and above v_t):
+///
+/// ```text
+/// w(h) = (w0 + T)/(1 + w0 T),  T = tanh(h/τ),
+/// s(h) − s(0) = v_t τ ln(cosh(h/τ) + w0 sinh(h/τ)) = v_t τ ln1p(2 sinh²(h/2τ) + w0 sinh(h/τ)),
+/// ```
+///
+/// the last form without cancellation for small steps. M = 0: v = v0/(1 + c v0 h/m),
+/// Δs = (m/c) ln1p(c v0 h/m); c = 0: uniform acceleration. Unlike [`closed_form`] (an
+/// independent reference for tests, from t = 0), this is a step of the flow.
+pub fn propagate(p: &Params, d: &Derived, torque: f64, v0: f64, h: f64) -> Option<(f64, f64)> {
+    let m = d.total_mass;
+    if p.c == 0.0 {
+        let a = torque / (p.r * m);
+        return Some((v0 + a * h, v0 * h + 0.5 * a * h * h));
+    }
+    if v0 < 0.0 || torque < 0.0 {
+        return None;
+    }
+    if torque == 0.0 {
+        let q = p.c * v0 * h / m;
+        return Some((v0 / (1.0 + q), m / p.c * q.ln_1p()));
+    }
+    let vt = (torque / (p.c * p.r)).sqrt();
+    let tau = m / (p.c * vt);
+    let (w0, u) = (v0 / vt, h / tau);
+    let tu = u.tanh();
+    let sh = (0.5 * u).sinh();
+    Some((
+        vt * (w0 + tu) / (1.0 + w0 * tu),
+        vt * tau * (2.0 * sh * sh + w0 * u.sinh()).ln_1p(),
+    ))
 }
 
 /// ln cosh(z) without overflow for large |z|.
@@ -93,7 +210,6 @@ pub fn closed_form(p: &Params, d: &Derived, torque: f64, v0: f64, t: f64) -> Opt
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::rk::{Dop853, Tolerance};
 
     fn integrate(p: &Params, torque: f64, v0: f64, t_end: f64) -> (f64, f64) {
         let d = p.derived();
@@ -149,6 +265,50 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Stepping the flow [`propagate`] in many small and a few large steps lands on
+    /// the closed form from t = 0 (tanh and coth branches, drag only, no drag).
+    #[test]
+    fn propagation_in_steps_matches_the_closed_form() {
+        let cases = [
+            (Params::default(), 3000.0, 10.0),
+            (Params::default(), 3000.0, 0.0),
+            (Params::default(), 100.0, 25.0),
+            (Params::default(), 0.0, 20.0),
+            (
+                Params {
+                    c: 0.0,
+                    ..Default::default()
+                },
+                3000.0,
+                5.0,
+            ),
+        ];
+        for (p, torque, v0) in cases {
+            let d = p.derived();
+            for (n, h) in [(40_000, 0.005), (7, 30.0)] {
+                let (mut v, mut s) = (v0, 0.0);
+                for _ in 0..n {
+                    let (v1, ds) = propagate(&p, &d, torque, v, h).unwrap();
+                    v = v1;
+                    s += ds;
+                }
+                let (vc, sc) = closed_form(&p, &d, torque, v0, n as f64 * h).unwrap();
+                // Rounding accumulates over the steps: allow a few ulps per step.
+                let tol = 4.0 * f64::EPSILON * n as f64;
+                assert!((v - vc).abs() <= tol * vc.abs().max(1.0), "v {v} vs {vc}");
+                assert!((s - sc).abs() <= tol * sc.abs().max(1.0), "s {s} vs {sc}");
+            }
+        }
+        assert!(propagate(
+            &Params::default(),
+            &Params::default().derived(),
+            -1.0,
+            5.0,
+            1.0
+        )
+        .is_none());
     }
 
     /// The acceleration is the paper's a = (MR − cR²v²)/((m1+m2)R² + Θ), computed

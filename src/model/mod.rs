@@ -3,10 +3,14 @@
 
 pub mod exact;
 pub mod fundamental;
+#[cfg(test)]
+mod paper_corrections;
 pub mod params;
 pub mod perturbation;
 pub mod rk;
+pub mod solver;
 pub mod steady;
 
 pub use exact::{ExactSolver, Outputs};
 pub use params::{Derived, Initial, Params};
+pub use solver::{AllOutputs, Solver, SolverKind};

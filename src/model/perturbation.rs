@@ -1,5 +1,7 @@
 //! The paper's first-order perturbation solution (§4–5) with the corrections of
-//! physics.md §2, integrated as one augmented ODE system.
+//! physics.md §2, integrated as one augmented linear ODE system; and the same expansion
+//! about a fundamental motion corrected by the second-order eccentric force, which
+//! stays in phase through the resonance passage.
 //!
 //! # Equations
 //!
@@ -24,40 +26,74 @@
 //! u2j = u1j + uj holds exactly for the initial data below, and the wheelset terms follow
 //! from the bogie terms: x2 = x1 + x.
 //!
-//! # State layout
+//! # State: eight numbers, no redundancy
 //!
-//! The corrections are carried already multiplied by their small parameter (the ODEs
-//! are linear in them, so this is the same system scaled by a constant), which makes
-//! ε = 0 or δ = 0 give exactly zero corrections and lets every position share one
-//! nominal scale:
+//! The equations are linear in the corrections, and only their sums are ever output,
+//! so the ε and δ corrections are carried summed, already multiplied by their small
+//! parameters: w = ε u1 + δ u2 obeys (12)·ε + (13)·δ and w1 = ε u11 + δ u12 obeys
+//! (7)·ε + (9)·δ. (With ε = 0 or δ = 0 this is the single series, so the order tests
+//! of either parameter see it unchanged.)
+//!
+//! The fundamental motion needs no states of its own: (5) + (m2*/m1)·(6) gives
+//! m1 u10'' + m2* u20'' = (m1 + m2*) a, so with the initial data below the zeroth-order
+//! centre of mass moves with the fundamental motion, v = u10' + μ2 u0' (μ2 = m2*/(m1 +
+//! m2*)), at every instant.
 //!
 //! | index | state | | index | state |
 //! |---|---|---|---|---|
-//! | 0 | v (fundamental speed) | | 7 | ε u1' |
-//! | 1 | s_f (fundamental position, s_f(0) = 0) | | 8 | δ u2 |
-//! | 2 | u0 | | 9 | δ u2' |
-//! | 3 | u0' | | 10 | ε u11 |
-//! | 4 | u10 | | 11 | ε u11' |
-//! | 5 | u10' | | 12 | δ u12 |
-//! | 6 | ε u1 | | 13 | δ u12' |
+//! | 0 | u0 | | 4 | w = ε u1 + δ u2 |
+//! | 1 | u0' | | 5 | w' |
+//! | 2 | u10 | | 6 | w1 = ε u11 + δ u12 |
+//! | 3 | u10' | | 7 | w1' |
 //!
-//! u20 = u10 + u0 and u20' = u10' + u0' (so (6) is not integrated separately; this is
-//! the (u10, u10') ↔ (u20, u20') choice of physics.md §2, like the exact solver's
-//! (x1, v1, x, ẋ)).
+//! u20 = u10 + u0 and u20' = u10' + u0' (the (u10, u10') ↔ (u20, u20') choice of
+//! physics.md §2, like the exact solver's (x1, v1, x, ẋ)).
 //!
 //! Initial data (physics.md §2 item 8): u0 = x(0), u0' = ẋ(0), u10 = x1(0),
-//! u10' = x1'(0), every correction 0, s_f(0) = 0 and v(0) = the centre-of-mass speed
+//! u10' = x1'(0), both corrections 0; so v(0) is the centre-of-mass speed
 //! (m1 x1'(0) + m2* x2'(0))/(m1 + m2*).
 //!
 //! # Outputs
 //!
-//! x = u0 + ε u1 + δ u2, x1 = u10 + ε u11 + δ u12, x2 = x1 + x, and the same for the
-//! velocities. The contact force is F = M/R − Θ x2''/R² with x2'' to first order,
-//! x2'' = u20'' + ε u21'' + δ u22'' from (6), (8), (10):
+//! x = u0 + w, x1 = u10 + w1, x2 = x1 + x, and the same for the velocities. The contact
+//! force is F = M/R − Θ x2''/R² with x2'' to first order, x2'' = u20'' + ε u21'' +
+//! δ u22'' from (6), (8), (10):
 //!
 //! ```text
 //! x2'' = (ω/ω1)² a − κ2 x' − ω2² x + (δ/R)(ω2/ω1)² v|v| + (ε/R) u20'² cos(u20/R).
 //! ```
+//!
+//! # The corrected expansion ([`Expansion::Corrected`])
+//!
+//! The exact wheelset equation carries the eccentric force m2* (ε/R) x2'² cos(x2/R)
+//! (m2* ε/R = m2 e/R²); the first-order series evaluates it on the zeroth-order u20 only.
+//! Its next term, with x2 = u20 + w2, w2 = w1 + w (= ε u21 + δ u22), is
+//!
+//! ```text
+//! g2 = (ε/R) [2 u20' w2' cos(u20/R) − u20'² (w2/R) sin(u20/R)]      (per unit m2*)
+//! ```
+//!
+//! of order ε² (and εδ). It does not average out: at the steady state, with
+//! w2 = μ1 A cos(θ − φ) − μ2 εR cos θ (module [`super::steady`]) and u20' ≈ v,
+//!
+//! ```text
+//! ⟨g2⟩ = μ1 ε A v² sin φ / (2R²) = μ1 κ ε² v⁵ / (2D²),   m2* ⟨g2⟩ = k ε² v⁵ / (2D²) > 0,
+//! ```
+//!
+//! a mean forward force (whose power m2*⟨g2⟩ v equals the damper's mean dissipation
+//! k⟨ẋ²⟩), largest at the resonance. The first-order series omits it, so its centre of
+//! mass falls behind the exact one by ∫∫⟨g2⟩: a wheel-phase error that grows
+//! secularly after the resonance (physics.md §5). The corrected expansion adds g2, as
+//! computed from the first-order state itself (so it lags through the passage as the
+//! true force does), to the force that drives the fundamental motion:
+//!
+//! ```text
+//! a = (M/R − c v|v| + m2* g2)/(m1 + m2*),
+//! ```
+//!
+//! which enters (6), (11) and x2'' through (ω/ω1)² a. Nothing else changes: it is the
+//! paper's expansion about a better fundamental motion, at the cost of one more
+//! sin/cos pair per right-hand side.
 
 use super::exact::{Outputs, X_SCALE};
 use super::fundamental::acceleration;
@@ -65,36 +101,34 @@ use super::params::{Derived, Initial, Params};
 use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
 
 /// Number of states of the augmented system.
-pub const N: usize = 14;
+pub const N: usize = 8;
 
-/// Index of the fundamental speed v.
-pub const V: usize = 0;
-/// Index of the fundamental position s_f.
-pub const SF: usize = 1;
 /// Index of u0.
-pub const U0: usize = 2;
+pub const U0: usize = 0;
 /// Index of u0'.
-pub const U0D: usize = 3;
+pub const U0D: usize = 1;
 /// Index of u10.
-pub const U10: usize = 4;
+pub const U10: usize = 2;
 /// Index of u10'.
-pub const U10D: usize = 5;
-/// Index of ε u1.
-pub const EU1: usize = 6;
-/// Index of ε u1'.
-pub const EU1D: usize = 7;
-/// Index of δ u2.
-pub const DU2: usize = 8;
-/// Index of δ u2'.
-pub const DU2D: usize = 9;
-/// Index of ε u11.
-pub const EU11: usize = 10;
-/// Index of ε u11'.
-pub const EU11D: usize = 11;
-/// Index of δ u12.
-pub const DU12: usize = 12;
-/// Index of δ u12'.
-pub const DU12D: usize = 13;
+pub const U10D: usize = 3;
+/// Index of w = ε u1 + δ u2.
+pub const W: usize = 4;
+/// Index of w'.
+pub const WD: usize = 5;
+/// Index of w1 = ε u11 + δ u12.
+pub const W1: usize = 6;
+/// Index of w1'.
+pub const W1D: usize = 7;
+
+/// Which expansion the solver computes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Expansion {
+    /// The paper's first-order solution.
+    FirstOrder,
+    /// The first-order solution about a fundamental motion that carries the
+    /// second-order eccentric force g2 (module docs).
+    Corrected,
+}
 
 /// Refuses parameter sets for which the paper's expansion has no meaning: besides the
 /// physical ranges of [`Params::validate`], the oscillator of (11)–(13) must be
@@ -124,6 +158,8 @@ pub struct Equations<'a> {
     pub d: &'a Derived,
     /// Driving torque M [N m], constant over the call.
     pub torque: f64,
+    /// Which expansion.
+    pub expansion: Expansion,
 }
 
 impl Equations<'_> {
@@ -132,79 +168,81 @@ impl Equations<'_> {
         self.d.omega_sq / self.d.omega1_sq
     }
 
-    /// Eccentric forcing of the ε-terms, (ε/R) u20'² cos(u20/R).
-    fn eccentric(&self, y: &[f64; N]) -> f64 {
-        let r = self.p.r;
-        let u20 = y[U10] + y[U0];
-        let u20d = y[U10D] + y[U0D];
-        self.d.epsilon / r * u20d * u20d * (u20 / r).cos()
+    /// Fundamental speed v = u10' + μ2 u0' (module docs).
+    fn fundamental_speed(&self, y: &[f64; N]) -> f64 {
+        y[U10D] + self.d.m2_eff / self.d.total_mass * y[U0D]
     }
 
-    /// Second derivatives (u0'', u10'', εu1'', δu2'', εu11'', δu12'') and a.
-    fn second_derivatives(&self, y: &[f64; N]) -> ([f64; 6], f64) {
+    /// Eccentric forcing of the first order, (ε/R) u20'² cos(u20/R), and the second-order
+    /// term g2 of the corrected expansion (0 for the first order), both per unit m2*.
+    fn eccentric(&self, y: &[f64; N]) -> (f64, f64) {
+        let r = self.p.r;
+        let eps_r = self.d.epsilon / r;
+        let u20 = y[U10] + y[U0];
+        let u20d = y[U10D] + y[U0D];
+        let (sin, cos) = (u20 / r).sin_cos();
+        let first = eps_r * u20d * u20d * cos;
+        let second = match self.expansion {
+            Expansion::FirstOrder => 0.0,
+            Expansion::Corrected => {
+                let w2 = y[W1] + y[W];
+                let w2d = y[W1D] + y[WD];
+                eps_r * u20d * (2.0 * w2d * cos - u20d * w2 / r * sin)
+            }
+        };
+        (first, second)
+    }
+
+    /// Everything the right-hand side and the outputs share: the fundamental speed v,
+    /// acceleration a (corrected if so chosen), and the first-order eccentric forcing.
+    fn common(&self, y: &[f64; N]) -> (f64, f64, f64) {
         let (p, d) = (self.p, self.d);
-        let v = y[V];
-        let a = acceleration(p, d, self.torque, v);
-        let u10d = y[U10D];
-        let drag_bogie = d.delta / p.r * u10d * u10d.abs();
-        let drag_wheel = d.delta / p.r * (d.omega2_sq / d.omega1_sq) * v * v.abs();
-        let u0dd = self.omega_ratio_sq() * a - d.kappa * y[U0D] - d.omega_sq * y[U0];
-        let u10dd = d.kappa1 * y[U0D] + d.omega1_sq * y[U0];
-        let eu1dd = self.eccentric(y) - d.kappa * y[EU1D] - d.omega_sq * y[EU1];
-        let du2dd = drag_bogie + drag_wheel - d.kappa * y[DU2D] - d.omega_sq * y[DU2];
-        let eu11dd = d.kappa1 * y[EU1D] + d.omega1_sq * y[EU1];
-        let du12dd = d.kappa1 * y[DU2D] + d.omega1_sq * y[DU2] - drag_bogie;
-        ([u0dd, u10dd, eu1dd, du2dd, eu11dd, du12dd], a)
+        let v = self.fundamental_speed(y);
+        let (first, second) = self.eccentric(y);
+        let a = acceleration(p, d, self.torque, v) + d.m2_eff / d.total_mass * second;
+        (v, a, first)
     }
 
     /// Wheelset acceleration x2'' to first order (module docs).
     pub fn wheelset_acceleration(&self, y: &[f64; N]) -> f64 {
         let (p, d) = (self.p, self.d);
-        let v = y[V];
-        let a = acceleration(p, d, self.torque, v);
-        let x = y[U0] + y[EU1] + y[DU2];
-        let xd = y[U0D] + y[EU1D] + y[DU2D];
+        let (v, a, eccentric) = self.common(y);
+        let x = y[U0] + y[W];
+        let xd = y[U0D] + y[WD];
         self.omega_ratio_sq() * a - d.kappa2 * xd - d.omega2_sq * x
             + d.delta / p.r * (d.omega2_sq / d.omega1_sq) * v * v.abs()
-            + self.eccentric(y)
+            + eccentric
     }
 }
 
 impl OdeSystem<N> for Equations<'_> {
     fn rhs(&self, _t: f64, y: &[f64; N], dy: &mut [f64; N]) {
-        let ([u0dd, u10dd, eu1dd, du2dd, eu11dd, du12dd], a) = self.second_derivatives(y);
-        dy[V] = a;
-        dy[SF] = y[V];
+        let (p, d) = (self.p, self.d);
+        let (v, a, eccentric) = self.common(y);
+        let u10d = y[U10D];
+        let drag_bogie = d.delta / p.r * u10d * u10d.abs();
+        let drag_wheel = d.delta / p.r * (d.omega2_sq / d.omega1_sq) * v * v.abs();
         dy[U0] = y[U0D];
-        dy[U0D] = u0dd;
-        dy[U10] = y[U10D];
-        dy[U10D] = u10dd;
-        dy[EU1] = y[EU1D];
-        dy[EU1D] = eu1dd;
-        dy[DU2] = y[DU2D];
-        dy[DU2D] = du2dd;
-        dy[EU11] = y[EU11D];
-        dy[EU11D] = eu11dd;
-        dy[DU12] = y[DU12D];
-        dy[DU12D] = du12dd;
+        dy[U0D] = self.omega_ratio_sq() * a - d.kappa * y[U0D] - d.omega_sq * y[U0];
+        dy[U10] = u10d;
+        dy[U10D] = d.kappa1 * y[U0D] + d.omega1_sq * y[U0];
+        dy[W] = y[WD];
+        dy[WD] = eccentric + drag_bogie + drag_wheel - d.kappa * y[WD] - d.omega_sq * y[W];
+        dy[W1] = y[W1D];
+        dy[W1D] = d.kappa1 * y[WD] + d.omega1_sq * y[W] - drag_bogie;
     }
 }
 
-/// Error control for the augmented state: the positions s_f and u10 (kilometres of
-/// track, whose error is a wheel-phase error) absolutely to rtol·R, the speeds v, u10'
-/// relative to the resonance speed, and every relative displacement (u0 and the scaled
-/// corrections) relative with scale [`X_SCALE`], their rates with X_SCALE·ω — the
-/// scales of [`super::exact::tolerance`].
+/// Error control for the augmented state: u10 (kilometres of track, whose error is a
+/// wheel-phase error) absolutely to rtol·R, u10' relative to the resonance speed, and
+/// every relative displacement (u0 and the corrections) relative with scale
+/// [`X_SCALE`], their rates with X_SCALE·ω — the scales of [`super::exact::tolerance`].
 pub fn tolerance(p: &Params, d: &Derived, rtol: f64) -> Tolerance<N> {
     let (xs, xds) = (X_SCALE, X_SCALE * d.omega);
     Tolerance {
         rtol,
-        nominal: [
-            d.v_res, p.r, xs, xds, p.r, d.v_res, xs, xds, xs, xds, xs, xds, xs, xds,
-        ],
-        relative: [
-            1.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0,
-        ],
+        nominal: [xs, xds, p.r, d.v_res, xs, xds, xs, xds],
+        relative: [1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0],
     }
 }
 
@@ -215,28 +253,33 @@ pub struct PerturbationSolver {
     pub y: [f64; N],
     /// Integrator memory (step size, counters).
     pub integrator: Dop853,
+    /// Which expansion.
+    pub expansion: Expansion,
 }
 
 impl PerturbationSolver {
     /// The solver at the initial state (physics.md §2 item 8). `init` means what it
     /// means for [`super::exact::ExactSolver::new`]: x2(0) = R φ0, x1(0) = x2(0) − x0,
     /// x1'(0) = v0, x2'(0) = v0 + ẋ0.
-    pub fn new(p: &Params, init: &Initial) -> Self {
-        let d = p.derived();
-        let x2 = p.r * init.phi0;
-        let v1 = init.v0;
-        let v2 = init.v0 + init.xdot0;
-        let v_com = (p.m1 * v1 + d.m2_eff * v2) / d.total_mass;
+    pub fn new(p: &Params, init: &Initial, expansion: Expansion) -> Self {
         let mut y = [0.0; N];
-        y[V] = v_com;
-        y[SF] = 0.0;
         y[U0] = init.x0;
         y[U0D] = init.xdot0;
-        y[U10] = x2 - init.x0;
-        y[U10D] = v1;
+        y[U10] = p.r * init.phi0 - init.x0;
+        y[U10D] = init.v0;
         PerturbationSolver {
             y,
             integrator: Dop853::default(),
+            expansion,
+        }
+    }
+
+    fn equations<'a>(&self, p: &'a Params, d: &'a Derived, torque: f64) -> Equations<'a> {
+        Equations {
+            p,
+            d,
+            torque,
+            expansion: self.expansion,
         }
     }
 
@@ -250,20 +293,20 @@ impl PerturbationSolver {
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
-        let eq = Equations { p, d, torque };
+        let eq = self.equations(p, d, torque);
         self.integrator
             .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
     }
 
-    /// The outputs x = u0 + εu1 + δu2, x1 = u10 + εu11 + δu12, x2 = x1 + x, their
-    /// rates, and F = M/R − Θ x2''/R² with x2'' to first order.
+    /// The outputs x = u0 + w, x1 = u10 + w1, x2 = x1 + x, their rates, and
+    /// F = M/R − Θ x2''/R² with x2'' to first order.
     pub fn outputs(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
-        let eq = Equations { p, d, torque };
+        let eq = self.equations(p, d, torque);
         let y = &self.y;
-        let x = y[U0] + y[EU1] + y[DU2];
-        let x_dot = y[U0D] + y[EU1D] + y[DU2D];
-        let x1 = y[U10] + y[EU11] + y[DU12];
-        let v1 = y[U10D] + y[EU11D] + y[DU12D];
+        let x = y[U0] + y[W];
+        let x_dot = y[U0D] + y[WD];
+        let x1 = y[U10] + y[W1];
+        let v1 = y[U10D] + y[W1D];
         let a2 = eq.wheelset_acceleration(y);
         Outputs {
             x,
@@ -278,13 +321,8 @@ impl PerturbationSolver {
     }
 
     /// Fundamental-motion speed v [m/s].
-    pub fn fundamental_speed(&self) -> f64 {
-        self.y[V]
-    }
-
-    /// Fundamental-motion position s_f (s_f(0) = 0) \[m\].
-    pub fn fundamental_position(&self) -> f64 {
-        self.y[SF]
+    pub fn fundamental_speed(&self, p: &Params, d: &Derived) -> f64 {
+        self.equations(p, d, 0.0).fundamental_speed(&self.y)
     }
 
     /// Work counters.
@@ -311,7 +349,7 @@ mod tests {
     ) -> ([f64; 5], [f64; 5]) {
         let d = p.derived();
         let mut ex = ExactSolver::new(p, init);
-        let mut pt = PerturbationSolver::new(p, init);
+        let mut pt = PerturbationSolver::new(p, init, Expansion::FirstOrder);
         let (mut te, mut tp) = (0.0, 0.0);
         let mut err = [0.0f64; 5];
         let mut mag = [0.0f64; 5];
@@ -432,7 +470,7 @@ mod tests {
         let torque = 3000.0; // a ≈ 0.46 m/s²: 15 → 25 m/s in about 22 s
         let init = start(&p, torque, 15.0);
         let mut ex = ExactSolver::new(&p, &init);
-        let mut pt = PerturbationSolver::new(&p, &init);
+        let mut pt = PerturbationSolver::new(&p, &init, Expansion::FirstOrder);
         let (mut te, mut tp) = (0.0, 0.0);
         let (mut peak_e, mut peak_p) = (0.0f64, 0.0f64);
         let (mut fpk_e, mut fpk_p) = (0.0f64, 0.0f64);
@@ -457,6 +495,72 @@ mod tests {
         assert!(relf < 5e-3, "{relf}");
     }
 
+    /// Max |x − x_exact| over the default experiment (M = 1500 N m from 1 m/s at rest
+    /// relative, 0–100 s, sampled every 5 ms) as a fraction of the exact run's peak
+    /// oscillation amplitude (half the largest max − min over 0.2 s), for each
+    /// expansion in turn.
+    fn default_experiment_drift(e: f64) -> [f64; 2] {
+        let p = Params {
+            e,
+            ..Default::default()
+        };
+        let d = p.derived();
+        let init = Initial {
+            v0: 1.0,
+            x0: 0.0,
+            xdot0: 0.0,
+            phi0: 0.0,
+        };
+        let (torque, h, n) = (1500.0, 0.005, 20_000);
+        let mut ex = ExactSolver::new(&p, &init);
+        let mut te = 0.0;
+        let xe: Vec<f64> = (1..=n)
+            .map(|k| {
+                ex.advance(&p, &d, torque, 1e-10, &mut te, k as f64 * h)
+                    .unwrap();
+                ex.outputs(&p, &d, torque).x
+            })
+            .collect();
+        let peak = xe
+            .windows(40)
+            .map(|w| {
+                let (lo, hi) = w
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+                0.5 * (hi - lo)
+            })
+            .fold(0.0, f64::max);
+        [Expansion::FirstOrder, Expansion::Corrected].map(|expansion| {
+            let mut pt = PerturbationSolver::new(&p, &init, expansion);
+            let mut tp = 0.0;
+            let mut err = 0.0f64;
+            for (k, &x) in xe.iter().enumerate() {
+                pt.advance(&p, &d, torque, 1e-10, &mut tp, (k + 1) as f64 * h)
+                    .unwrap();
+                err = err.max((pt.outputs(&p, &d, torque).x - x).abs());
+            }
+            err / peak
+        })
+    }
+
+    /// The first-order series drifts in phase after the resonance passage (physics.md
+    /// §5); the corrected expansion stays within 1 % of the peak amplitude at the
+    /// default e and within 5 % at 4 e (the targets of the `perturbationCorrected`
+    /// solver), and is far better than the first order at both.
+    #[test]
+    fn corrected_expansion_stays_in_phase_through_resonance() {
+        let e = Params::default().e;
+        let [first, corrected] = default_experiment_drift(e);
+        let [first4, corrected4] = default_experiment_drift(4.0 * e);
+        eprintln!(
+            "max |x - x_exact| / peak: e: first order {first:.4}, corrected {corrected:.5}; \
+             4e: first order {first4:.4}, corrected {corrected4:.5}"
+        );
+        assert!(corrected <= 0.01, "{corrected}");
+        assert!(corrected4 <= 0.05, "{corrected4}");
+        assert!(first > 10.0 * corrected && first4 > 10.0 * corrected4);
+    }
+
     #[test]
     fn check_refuses_overdamped_systems() {
         assert!(check(&Params::default()).is_ok());
@@ -476,8 +580,9 @@ mod tests {
         assert!(check(&p).unwrap_err().starts_with("m1 = -1"));
     }
 
-    /// The centre of mass of the zeroth order follows the fundamental motion
-    /// (physics.md §2 item 8): m1 u10 + m2* u20 = (m1+m2*)(X_c(0) + s_f).
+    /// The zeroth-order centre of mass moves with the fundamental motion (physics.md §2
+    /// item 8): its speed and position against the closed-form tanh solution of
+    /// [`super::super::fundamental::closed_form`], an independent reference.
     #[test]
     fn zeroth_order_centre_of_mass_follows_fundamental_motion() {
         let p = Params::default();
@@ -488,14 +593,21 @@ mod tests {
             xdot0: 0.1,
             phi0: 0.0,
         };
-        let mut pt = PerturbationSolver::new(&p, &init);
-        let y0 = pt.y;
-        let com0 = (p.m1 * y0[U10] + d.m2_eff * (y0[U10] + y0[U0])) / d.total_mass;
+        let torque = 2500.0;
+        let mu2 = d.m2_eff / d.total_mass;
+        let com = |y: &[f64; N]| y[U10] + mu2 * y[U0];
+        let mut pt = PerturbationSolver::new(&p, &init, Expansion::FirstOrder);
+        let v_com0 = init.v0 + mu2 * init.xdot0;
+        let com0 = com(&pt.y);
         let mut t = 0.0;
-        pt.advance(&p, &d, 2500.0, RTOL, &mut t, 10.0).unwrap();
-        let y = pt.y;
-        let com = (p.m1 * y[U10] + d.m2_eff * (y[U10] + y[U0])) / d.total_mass;
-        let err = (com - com0 - pt.fundamental_position()).abs();
-        assert!(err < 1e-9, "{err:e}");
+        for t1 in [0.5, 3.0, 10.0, 40.0] {
+            pt.advance(&p, &d, torque, RTOL, &mut t, t1).unwrap();
+            let (v, s) =
+                crate::model::fundamental::closed_form(&p, &d, torque, v_com0, t1).unwrap();
+            let ev = (pt.fundamental_speed(&p, &d) - v).abs();
+            let es = (com(&pt.y) - com0 - s).abs();
+            assert!(ev < 1e-9 * v, "t = {t1}: v error {ev:e}");
+            assert!(es < 1e-9 * s.max(1.0), "t = {t1}: position error {es:e}");
+        }
     }
 }

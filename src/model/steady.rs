@@ -88,9 +88,9 @@
 //! right time signal (physics.md §5). A torque step makes x̄ (and so x) jump.
 
 use super::exact::Outputs;
-use super::fundamental::{acceleration, jerk, Fundamental};
+use super::fundamental::{acceleration, jerk, FundamentalMotion};
 use super::params::{Derived, Initial, Params};
-use super::rk::{Dop853, IntegrationError, Stats, Tolerance};
+use super::rk::{IntegrationError, Stats};
 
 /// D = √((R²ω² − v²)² + (Rκv)²) and its two terms X = R²ω² − v², Y = Rκv.
 fn denominator(r: f64, d: &Derived, v: f64) -> (f64, f64, f64) {
@@ -231,43 +231,22 @@ pub fn evaluate(p: &Params, d: &Derived, torque: f64, v: f64, s: f64) -> Outputs
     }
 }
 
-/// Error control for the fundamental motion (v, s): v relative to the resonance
-/// speed, s absolutely to rtol·R (a wheel-phase error), as in
-/// [`super::exact::tolerance`].
-pub fn tolerance(p: &Params, d: &Derived, rtol: f64) -> Tolerance<2> {
-    Tolerance {
-        rtol,
-        nominal: [d.v_res, p.r],
-        relative: [1.0, 0.0],
-    }
-}
-
-/// The steady-state solver: the fundamental motion (v, s) integrated by DOP853, with
-/// (17) and the relations of the module docs evaluated on it. Plain `Copy` data.
+/// The steady-state solver: the fundamental motion integrated by DOP853, with (17) and
+/// the relations of the module docs evaluated on it. Plain `Copy` data. Only the centre
+/// of mass is taken from the initial state; the relative motion is the steady state
+/// from the start.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SteadySolver {
-    /// (v, s): fundamental speed and centre-of-mass position, s(0) = X_c(0).
-    pub y: [f64; 2],
-    /// Integrator memory (step size, counters).
-    pub integrator: Dop853,
+    /// The fundamental motion (v, s).
+    pub motion: FundamentalMotion,
 }
 
 impl SteadySolver {
     /// The solver at the initial state (`init` as for
-    /// [`super::exact::ExactSolver::new`]): v(0) = (m1 x1'(0) + m2* x2'(0))/(m1+m2*),
-    /// s(0) = (m1 x1(0) + m2* x2(0))/(m1+m2*). Only the centre of mass is taken from
-    /// `init`; the relative motion is the steady state from the start.
+    /// [`super::exact::ExactSolver::new`]).
     pub fn new(p: &Params, init: &Initial) -> Self {
-        let d = p.derived();
-        let x2 = p.r * init.phi0;
-        let x1 = x2 - init.x0;
-        let (v1, v2) = (init.v0, init.v0 + init.xdot0);
         SteadySolver {
-            y: [
-                (p.m1 * v1 + d.m2_eff * v2) / d.total_mass,
-                (p.m1 * x1 + d.m2_eff * x2) / d.total_mass,
-            ],
-            integrator: Dop853::default(),
+            motion: FundamentalMotion::new(p, init),
         }
     }
 
@@ -281,19 +260,17 @@ impl SteadySolver {
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
-        let sys = Fundamental { p, d, torque };
-        self.integrator
-            .integrate(&sys, t, &mut self.y, t_end, &tolerance(p, d, rtol))
+        self.motion.advance(p, d, torque, rtol, t, t_end)
     }
 
     /// The outputs at the current state and torque ([`evaluate`]).
     pub fn outputs(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
-        evaluate(p, d, torque, self.y[0], self.y[1])
+        evaluate(p, d, torque, self.motion.speed(), self.motion.position())
     }
 
     /// Work counters.
     pub fn stats(&self) -> Stats {
-        self.integrator.stats
+        self.motion.stats()
     }
 }
 
@@ -523,7 +500,11 @@ mod tests {
                 phi0: 0.0,
             };
             let samples = constant_speed_run(
-                PerturbationSolver::new(&p, &init),
+                PerturbationSolver::new(
+                    &p,
+                    &init,
+                    crate::model::perturbation::Expansion::FirstOrder,
+                ),
                 |s, _, t, t1| s.advance(&p, dd, torque, 1e-11, t, t1).unwrap(),
                 |s| s.outputs(&p, dd, torque),
                 v_pk,

@@ -274,7 +274,7 @@ impl Drop for Fmu {
     }
 }
 
-pub const OUTPUTS: [u32; 8] = [
+pub const OUTPUTS: [u32; 11] = [
     vr::x,
     vr::x_dot,
     vr::F,
@@ -283,6 +283,9 @@ pub const OUTPUTS: [u32; 8] = [
     vr::x2,
     vr::v2,
     vr::wheel_speed,
+    vr::x_amplitude,
+    vr::F_amplitude,
+    vr::v_fund,
 ];
 
 /// Bitwise equality of two runs (NaN-safe and sign-of-zero exact).

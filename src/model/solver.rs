@@ -1,0 +1,140 @@
+//! The user's choice of solution: one type over the four solvers, so that the FMU
+//! binding dispatches once and every solver offers the same operations.
+
+use super::exact::{ExactSolver, Outputs};
+use super::params::{Derived, Initial, Params};
+use super::perturbation::{self, Expansion, PerturbationSolver};
+use super::rk::{IntegrationError, Stats};
+use super::steady::{self, SteadySolver};
+
+/// Which solution of the equations of motion to compute.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolverKind {
+    /// The nonlinear equations (1)–(2), integrated.
+    Exact,
+    /// The paper's first-order perturbation series (§4–5).
+    Perturbation,
+    /// Formula (17) along the fundamental motion.
+    SteadyState,
+    /// The first-order series about a fundamental motion corrected by the
+    /// second-order eccentric force ([`perturbation`] module docs).
+    PerturbationCorrected,
+}
+
+impl SolverKind {
+    /// Refuses parameter sets for which this solution has no meaning (besides the
+    /// physical ranges and relations that every solver needs).
+    pub fn check(self, p: &Params) -> Result<(), String> {
+        p.validate()?;
+        p.check_relations()?;
+        match self {
+            SolverKind::Exact => Ok(()),
+            SolverKind::Perturbation | SolverKind::PerturbationCorrected => perturbation::check(p),
+            SolverKind::SteadyState => steady::check(p),
+        }
+    }
+}
+
+/// The state of the chosen solver: plain `Copy` data.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Solver {
+    /// See [`SolverKind::Exact`].
+    Exact(ExactSolver),
+    /// See [`SolverKind::Perturbation`] and [`SolverKind::PerturbationCorrected`].
+    Perturbation(PerturbationSolver),
+    /// See [`SolverKind::SteadyState`].
+    SteadyState(SteadySolver),
+}
+
+/// The outputs every solver gives: the motion, and the resonance-curve values at the
+/// current fundamental speed.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AllOutputs {
+    /// The motion.
+    pub motion: Outputs,
+    /// Fundamental-motion speed [m/s].
+    pub v_fund: f64,
+    /// Formula (17)'s amplitude of x at `v_fund` [m].
+    pub x_amplitude: f64,
+    /// The contact-force amplitude that goes with it [N].
+    pub f_amplitude: f64,
+}
+
+impl Solver {
+    /// The solver of the given kind at the initial state.
+    pub fn new(kind: SolverKind, p: &Params, init: &Initial) -> Self {
+        match kind {
+            SolverKind::Exact => Solver::Exact(ExactSolver::new(p, init)),
+            SolverKind::Perturbation => {
+                Solver::Perturbation(PerturbationSolver::new(p, init, Expansion::FirstOrder))
+            }
+            SolverKind::PerturbationCorrected => {
+                Solver::Perturbation(PerturbationSolver::new(p, init, Expansion::Corrected))
+            }
+            SolverKind::SteadyState => Solver::SteadyState(SteadySolver::new(p, init)),
+        }
+    }
+
+    /// Which solver this is.
+    pub fn kind(&self) -> SolverKind {
+        match self {
+            Solver::Exact(_) => SolverKind::Exact,
+            Solver::Perturbation(s) => match s.expansion {
+                Expansion::FirstOrder => SolverKind::Perturbation,
+                Expansion::Corrected => SolverKind::PerturbationCorrected,
+            },
+            Solver::SteadyState(_) => SolverKind::SteadyState,
+        }
+    }
+
+    /// Advances from t to t_end at constant torque. On failure the state and `t` are
+    /// left at the last accepted step.
+    pub fn advance(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: f64,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        match self {
+            Solver::Exact(s) => s.advance(p, d, torque, rtol, t, t_end),
+            Solver::Perturbation(s) => s.advance(p, d, torque, rtol, t, t_end),
+            Solver::SteadyState(s) => s.advance(p, d, torque, rtol, t, t_end),
+        }
+    }
+
+    /// Every output at the current state and torque.
+    pub fn outputs(&self, p: &Params, d: &Derived, torque: f64) -> AllOutputs {
+        let (motion, v_fund) = match self {
+            Solver::Exact(s) => (s.outputs(p, d, torque), s.fundamental_speed()),
+            Solver::Perturbation(s) => (s.outputs(p, d, torque), s.fundamental_speed(p, d)),
+            Solver::SteadyState(s) => (s.outputs(p, d, torque), s.motion.speed()),
+        };
+        AllOutputs {
+            motion,
+            v_fund,
+            x_amplitude: steady::x_amplitude(p, v_fund),
+            f_amplitude: steady::f_amplitude(p, v_fund),
+        }
+    }
+
+    /// Work counters of the solver's integrator.
+    pub fn stats(&self) -> Stats {
+        match self {
+            Solver::Exact(s) => s.stats(),
+            Solver::Perturbation(s) => s.stats(),
+            Solver::SteadyState(s) => s.stats(),
+        }
+    }
+
+    /// Step size the integrator will try next [s].
+    pub fn next_step_size(&self) -> f64 {
+        match self {
+            Solver::Exact(s) => s.integrator.h,
+            Solver::Perturbation(s) => s.integrator.h,
+            Solver::SteadyState(s) => s.motion.integrator.h,
+        }
+    }
+}
