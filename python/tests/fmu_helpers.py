@@ -33,7 +33,7 @@ PARAMETER_START = {
 }
 
 CALCULATED_PARAMETERS = ["omega", "kappa", "epsilon", "delta", "v_res"]
-OUTPUTS = ["x", "x_dot", "F", "x1", "v1", "x2", "v2", "wheel_speed"]
+OUTPUTS = ["x", "x_dot", "F", "x1", "v1", "x2", "v2", "wheel_speed", "x_amplitude", "F_amplitude", "v_fund"]
 
 
 def expected_calculated_parameters(p: Mapping[str, float]) -> dict[str, float]:

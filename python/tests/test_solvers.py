@@ -1,0 +1,114 @@
+"""The `solver` parameter under fmpy, on the packaged FMU: every item runs the default
+experiment; switching solver changes the motion and nothing else; the approximate
+solvers stand where the issue says against the exact one; the resonance outputs are
+formula (17) at the fundamental speed."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+
+import demo
+from fmu_helpers import CALCULATED_PARAMETERS, OUTPUTS, PARAMETER_START
+
+DT = 0.005
+SOLVERS = {1: "exact", 2: "perturbation", 3: "steadyState", 4: "perturbationCorrected"}
+
+
+def formula_17(p, v):
+    """(x amplitude, F amplitude) of formula (17) and its force companion at speed v,
+    written again from physics.md and the FMU documentation."""
+    m2_eff = p["m2"] + p["Theta"] / p["R"] ** 2
+    w1_sq = p["s"] / p["m1"]
+    w_sq = w1_sq + p["s"] / m2_eff
+    k1 = p["k"] / p["m1"]
+    kappa = k1 + p["k"] / m2_eff
+    eps = p["e"] * p["m2"] * p["R"] / (p["m2"] * p["R"] ** 2 + p["Theta"])
+    R = p["R"]
+    den = np.hypot(R * R * w_sq - v * v, R * kappa * v)
+    num = np.hypot(R * R * w1_sq - v * v, R * k1 * v)
+    return eps * R * v * v / den, p["Theta"] * eps * v * v * num / (R ** 3 * den)
+
+
+@pytest.fixture(scope="module")
+def runs(fmu_path):
+    """The default experiment under every solver."""
+    return {
+        item: simulate_fmu(str(fmu_path), output_interval=DT, start_values={"solver": item},
+                           output=OUTPUTS)
+        for item in SOLVERS
+    }
+
+
+def test_the_enumeration_lists_the_four_solvers(model_description):
+    solver = next(v for v in model_description.modelVariables if v.name == "solver")
+    assert {int(i.value): i.name for i in solver.declaredType.items} == SOLVERS
+
+
+@pytest.mark.parametrize("item", sorted(SOLVERS))
+def test_each_solver_runs_the_default_experiment(runs, item):
+    r = runs[item]
+    assert len(r) == 20001
+    assert r["time"][-1] == pytest.approx(100.0, abs=1e-9)
+    for name in OUTPUTS:
+        assert np.all(np.isfinite(r[name])), f"{SOLVERS[item]}: {name}"
+    # The same run-up: the bogie ends at the same speed within 0.1 %.
+    assert r["v1"][-1] == pytest.approx(runs[1]["v1"][-1], rel=1e-3)
+
+
+def test_switching_solver_changes_the_motion_and_nothing_else(fmu):
+    values = {}
+    for item in SOLVERS:
+        with fmu.started({"solver": item}) as slave:
+            calculated = fmu.get(slave, CALCULATED_PARAMETERS)
+            parameters = fmu.get(slave, list(PARAMETER_START))
+            fmu.run(slave, np.arange(0.0, 5.0 + DT / 2, DT))
+            values[item] = (calculated, parameters, fmu.get(slave, ["x", "F"]))
+    for item in SOLVERS:
+        assert np.array_equal(values[item][0], values[1][0]), SOLVERS[item]
+        assert np.array_equal(values[item][1], values[1][1]), SOLVERS[item]
+        if item != 1:
+            assert not np.array_equal(values[item][2], values[1][2]), SOLVERS[item]
+
+
+def test_resonance_outputs_are_formula_17_at_the_fundamental_speed(runs):
+    for item, r in runs.items():
+        a_x, a_f = formula_17(PARAMETER_START, r["v_fund"])
+        np.testing.assert_allclose(r["x_amplitude"], a_x, rtol=1e-12, err_msg=SOLVERS[item])
+        np.testing.assert_allclose(r["F_amplitude"], a_f, rtol=1e-12, err_msg=SOLVERS[item])
+
+
+def test_approximate_solvers_against_exact(runs, fmu):
+    """The envelope of x agrees for every solver; the time signal of the first-order
+    series drifts after the resonance (physics.md section 5), the corrected one stays
+    within 1 % of the peak amplitude."""
+    with fmu.started() as slave:
+        omega = fmu.get(slave, ["omega"])[0]
+    period = 2 * math.pi / omega
+    exact = runs[1]["x"]
+    _, env_exact = demo.oscillation_envelope(exact, DT, period)
+    peak = env_exact.max()
+    errors = {}
+    for item in (2, 3, 4):
+        x = runs[item]["x"]
+        _, env = demo.oscillation_envelope(x, DT, period)
+        assert env.max() == pytest.approx(peak, rel=0.02), SOLVERS[item]
+        errors[SOLVERS[item]] = np.max(np.abs(x - exact)) / peak
+    print("max |x - x_exact| / peak:", errors)
+    assert errors["perturbationCorrected"] < 0.01
+    assert errors["perturbation"] > 10 * errors["perturbationCorrected"]
+
+
+def test_steady_state_follows_the_torque_directly(fmu):
+    """Under steadyState the quasi-static offset a/omega1^2 follows M at once (hence
+    the declared dependencies of every motion output on M); under exact x does not."""
+    for item, moves in ((3, True), (1, False)):
+        with fmu.started({"solver": item}) as slave:
+            fmu.run(slave, np.arange(0.0, 1.0 + DT / 2, DT))
+            before = fmu.get(slave, ["x"])[0]
+            slave.setReal([fmu.vr("M")], [3000.0])
+            after = fmu.get(slave, ["x"])[0]
+        assert (after != before) == moves, SOLVERS[item]
