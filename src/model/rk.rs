@@ -248,9 +248,12 @@ impl Dop853 {
                 // A step shortened to land on t_end says nothing against the longer
                 // step the controller proposed: keep that one for the next call.
                 self.h = if clipped { h_next.max(self.h) } else { h_next };
-                // First same as last: f at the new point starts the next step.
-                sys.rhs(*t, y, &mut k[0]);
-                self.stats.rhs_evals += 1;
+                // First same as last: f at the new point starts the next step. At t_end
+                // the next call starts afresh (its torque may differ), so skip it.
+                if *t < t_end {
+                    sys.rhs(*t, y, &mut k[0]);
+                    self.stats.rhs_evals += 1;
+                }
                 self.stats.steps += 1;
                 steps += 1;
             } else {
