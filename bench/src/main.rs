@@ -1,0 +1,513 @@
+//! `bench`: times the built WheelsetBogie library through the FMI 2.0 C ABI, loaded at
+//! run time with `dlopen` exactly as an importer loads an FMU's binary.
+//!
+//! Usage: `bench --lib PATH/libwheelset_bogie.so --description modelDescription.xml.in
+//! [--tsv OUT.tsv] [--reference OUT.f64]`; `cargo xtask bench` builds and passes both.
+//!
+//! For every item of the description's `Solver` enumeration and several tolerances it
+//! runs the DefaultExperiment (communication step = its stepSize) and reports the median
+//! wall time of several runs, the internal steps and right-hand-side evaluations (parsed
+//! from the FMU's `logSolver` line, switched on for the last step only so that logging
+//! costs nothing measurable), and the maximum error in x at the communication points
+//! against a run of the exact solver at rtol = 1e-13. It also times one `fmi2DoStep` at
+//! H = 1 ms. The figures are printed and, with `--tsv`, written for `python/bench.py`,
+//! which adds scipy and fmpy and prints the combined table. No figure is asserted.
+
+use std::collections::HashMap;
+use std::ffi::{c_void, CString};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use fmi_sys::fmi2::*;
+
+#[path = "../../src/guid.rs"]
+mod guid;
+
+/// Tolerances of the sweep.
+const TOLERANCES: [f64; 5] = [1e-6, 1e-8, 1e-9, 1e-10, 1e-12];
+/// Tolerance of the reference run (exact solver).
+const REFERENCE_TOLERANCE: f64 = 1e-13;
+/// Communication step for the per-step cost.
+const STEP_COST_H: f64 = 1e-3;
+/// Timed runs per configuration: at least this many ...
+const MIN_RUNS: usize = 5;
+/// ... and more until this much time has been spent, up to [`MAX_RUNS`].
+const MIN_SECONDS: f64 = 0.3;
+/// At most this many timed runs per configuration.
+const MAX_RUNS: usize = 21;
+
+type Result<T> = std::result::Result<T, String>;
+
+/// What the bench needs from the model description.
+#[derive(Debug, Default)]
+struct Description {
+    guid: String,
+    model_identifier: String,
+    value_references: HashMap<String, u32>,
+    /// Items of the `Solver` enumeration: (name, value), in declaration order.
+    solvers: Vec<(String, i32)>,
+    start: f64,
+    stop: f64,
+    step: f64,
+}
+
+impl Description {
+    fn vr(&self, name: &str) -> Result<u32> {
+        self.value_references
+            .get(name)
+            .copied()
+            .ok_or_else(|| format!("no variable {name:?} in the model description"))
+    }
+}
+
+/// Parses the description (the template or the packaged file); the GUID is computed from
+/// the template's text as `cargo xtask fmu` does.
+fn parse_description(text: &str) -> Result<Description> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(text);
+    let mut d = Description {
+        guid: guid::guid_of_template(text),
+        ..Description::default()
+    };
+    let mut simple_type = String::new();
+    loop {
+        let event = reader.read_event().map_err(|e| e.to_string())?;
+        let (e, is_start) = match &event {
+            Event::Start(e) => (e, true),
+            Event::Empty(e) => (e, false),
+            Event::End(e) if e.name().as_ref() == b"SimpleType" => {
+                simple_type.clear();
+                continue;
+            }
+            Event::Eof => break,
+            _ => continue,
+        };
+        let attr = |key: &str| -> Option<String> {
+            e.attributes()
+                .flatten()
+                .find(|a| a.key.as_ref() == key.as_bytes())
+                .and_then(|a| a.unescape_value().ok().map(|v| v.into_owned()))
+        };
+        let number = |key: &str| -> Result<f64> {
+            attr(key)
+                .unwrap_or_else(|| "0".into())
+                .parse::<f64>()
+                .map_err(|err| format!("DefaultExperiment {key}: {err}"))
+        };
+        match e.name().as_ref() {
+            b"fmiModelDescription" => {
+                if let Some(g) = attr("guid").filter(|g| !g.contains("{{")) {
+                    d.guid = g; // a packaged description carries its GUID
+                }
+            }
+            b"CoSimulation" => d.model_identifier = attr("modelIdentifier").unwrap_or_default(),
+            b"SimpleType" if is_start => simple_type = attr("name").unwrap_or_default(),
+            b"Item" if simple_type == "Solver" => {
+                let name = attr("name").unwrap_or_default();
+                let value = attr("value")
+                    .and_then(|v| v.parse().ok())
+                    .ok_or_else(|| format!("Solver item {name:?} without a value"))?;
+                d.solvers.push((name, value));
+            }
+            b"ScalarVariable" => {
+                let name = attr("name").unwrap_or_default();
+                let vr = attr("valueReference")
+                    .and_then(|v| v.parse().ok())
+                    .ok_or_else(|| format!("variable {name:?} without a valueReference"))?;
+                d.value_references.insert(name, vr);
+            }
+            b"DefaultExperiment" => {
+                d.start = number("startTime")?;
+                d.stop = number("stopTime")?;
+                d.step = number("stepSize")?;
+            }
+            _ => {}
+        }
+    }
+    if d.solvers.is_empty() || d.step <= 0.0 || d.stop <= d.start {
+        return Err("the description has no Solver items or no usable DefaultExperiment".into());
+    }
+    Ok(d)
+}
+
+/// Messages the FMU logged since the last [`take_log`], collected by [`Capture`].
+static LOG: Mutex<Vec<String>> = Mutex::new(Vec::new());
+
+/// fmi-sys's C logger formats the printf-style message and hands it to the `log` crate;
+/// this collects it.
+struct Capture;
+
+impl log::Log for Capture {
+    fn enabled(&self, _: &log::Metadata) -> bool {
+        true
+    }
+    fn log(&self, record: &log::Record) {
+        if let Ok(mut l) = LOG.lock() {
+            l.push(record.args().to_string());
+        }
+    }
+    fn flush(&self) {}
+}
+
+static CAPTURE: Capture = Capture;
+
+fn take_log() -> Vec<String> {
+    LOG.lock()
+        .map(|mut l| std::mem::take(&mut *l))
+        .unwrap_or_default()
+}
+
+/// Work counters parsed from a logSolver line: the numbers before " steps" and before
+/// " rhs evaluations" (None when the solver's line does not carry them).
+fn parse_counters(line: &str) -> (Option<u64>, Option<u64>) {
+    let before = |marker: &str| -> Option<u64> {
+        let head = &line[..line.find(marker)?];
+        let digits: String = head
+            .chars()
+            .rev()
+            .skip_while(|c| c.is_whitespace())
+            .take_while(char::is_ascii_digit)
+            .collect();
+        digits.chars().rev().collect::<String>().parse().ok()
+    };
+    (before(" steps"), before(" rhs evaluations"))
+}
+
+/// The loaded library and what an importer keeps around for it.
+struct Importer {
+    lib: Fmi2Binding,
+    d: Description,
+    callbacks: Box<fmi2CallbackFunctions>,
+    name: CString,
+    guid: CString,
+    resources: CString,
+}
+
+/// One simulated run.
+struct Run {
+    seconds: f64,
+    steps: Option<u64>,
+    rhs_evals: Option<u64>,
+}
+
+fn status(s: fmi2Status, what: &str) -> Result<()> {
+    if s == fmi2Status_fmi2OK {
+        Ok(())
+    } else {
+        let log = take_log();
+        Err(format!(
+            "{what} returned status {s}: {}",
+            log.last().map(String::as_str).unwrap_or("(no log message)")
+        ))
+    }
+}
+
+impl Importer {
+    fn load(lib: &PathBuf, d: Description) -> Result<Importer> {
+        // SAFETY: loading the FMU's binary runs no initialisers beyond Rust's own.
+        let lib = unsafe { Fmi2Binding::new(lib) }
+            .map_err(|e| format!("cannot load {}: {e}", lib.display()))?;
+        let _ = log::set_logger(&CAPTURE);
+        log::set_max_level(log::LevelFilter::Trace);
+        let callbacks = Box::new(fmi2CallbackFunctions {
+            logger: Some(fmi_sys::fmi2::logger::callback_logger_handler),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut::<c_void>(),
+        });
+        Ok(Importer {
+            lib,
+            guid: CString::new(d.guid.clone()).map_err(|e| e.to_string())?,
+            name: CString::new(d.model_identifier.clone()).map_err(|e| e.to_string())?,
+            resources: CString::new("file:///tmp/").map_err(|e| e.to_string())?,
+            d,
+            callbacks,
+        })
+    }
+
+    /// Runs start..stop with communication step `h`, recording x after initialization
+    /// and after every step into `x` (cleared first). The time covers instantiation to
+    /// the last fmi2GetReal.
+    fn run(&self, solver: i32, rtol: f64, h: f64, x: &mut Vec<f64>) -> Result<Run> {
+        let d = &self.d;
+        let (vr_x, vr_solver) = (d.vr("x")?, d.vr("solver")?);
+        let n = ((d.stop - d.start) / h).round() as usize;
+        x.clear();
+        x.reserve(n + 1);
+        let log_solver = CString::new("logSolver").map_err(|e| e.to_string())?;
+        take_log();
+        let lib = &self.lib;
+        let started = Instant::now();
+        // SAFETY: the arguments follow fmi2Functions.h; the component is used only
+        // between instantiate and free.
+        unsafe {
+            let c = lib.fmi2Instantiate(
+                self.name.as_ptr(),
+                fmi2Type_fmi2CoSimulation,
+                self.guid.as_ptr(),
+                self.resources.as_ptr(),
+                &*self.callbacks,
+                0,
+                0,
+            );
+            if c.is_null() {
+                return Err(format!("fmi2Instantiate failed: {:?}", take_log()));
+            }
+            let result = (|| -> Result<Run> {
+                status(
+                    lib.fmi2SetupExperiment(c, 1, rtol, d.start, 1, d.stop),
+                    "fmi2SetupExperiment",
+                )?;
+                status(
+                    lib.fmi2SetInteger(c, &vr_solver, 1, &solver),
+                    &format!("fmi2SetInteger(solver = {solver})"),
+                )?;
+                status(
+                    lib.fmi2EnterInitializationMode(c),
+                    "fmi2EnterInitializationMode",
+                )?;
+                status(
+                    lib.fmi2ExitInitializationMode(c),
+                    "fmi2ExitInitializationMode",
+                )?;
+                let mut value = 0.0;
+                status(lib.fmi2GetReal(c, &vr_x, 1, &mut value), "fmi2GetReal")?;
+                x.push(value);
+                for i in 0..n {
+                    if i + 1 == n {
+                        let cats = [log_solver.as_ptr()];
+                        status(
+                            lib.fmi2SetDebugLogging(c, 1, 1, cats.as_ptr()),
+                            "fmi2SetDebugLogging",
+                        )?;
+                    }
+                    let t = d.start + i as f64 * h;
+                    status(lib.fmi2DoStep(c, t, h, 1), "fmi2DoStep")?;
+                    status(lib.fmi2GetReal(c, &vr_x, 1, &mut value), "fmi2GetReal")?;
+                    x.push(value);
+                }
+                let seconds = started.elapsed().as_secs_f64();
+                let line = take_log()
+                    .into_iter()
+                    .rev()
+                    .find(|l| l.contains("steps"))
+                    .unwrap_or_default();
+                let (steps, rhs_evals) = parse_counters(&line);
+                Ok(Run {
+                    seconds,
+                    steps,
+                    rhs_evals,
+                })
+            })();
+            lib.fmi2Terminate(c);
+            lib.fmi2FreeInstance(c);
+            result
+        }
+    }
+
+    /// Median wall time of several runs (the counters of the last one).
+    fn timed(&self, solver: i32, rtol: f64, h: f64, x: &mut Vec<f64>) -> Result<(Run, usize)> {
+        let mut times = Vec::new();
+        let mut last = self.run(solver, rtol, h, x)?; // warm-up, not timed
+        let mut spent = 0.0;
+        while times.len() < MIN_RUNS || (spent < MIN_SECONDS && times.len() < MAX_RUNS) {
+            last = self.run(solver, rtol, h, x)?;
+            spent += last.seconds;
+            times.push(last.seconds);
+        }
+        times.sort_by(f64::total_cmp);
+        last.seconds = times[times.len() / 2];
+        Ok((last, times.len()))
+    }
+}
+
+/// One row of the results.
+struct Row {
+    solver: String,
+    rtol: f64,
+    run: Run,
+    runs: usize,
+    max_error_x: f64,
+}
+
+fn fmt_count(c: Option<u64>) -> String {
+    c.map_or_else(|| "n/a".into(), |v| v.to_string())
+}
+
+fn parse_args() -> Result<(PathBuf, PathBuf, Option<PathBuf>, Option<PathBuf>)> {
+    let mut args = std::env::args().skip(1);
+    let (mut lib, mut desc, mut tsv, mut reference) = (None, None, None, None);
+    while let Some(a) = args.next() {
+        let mut value = || {
+            args.next()
+                .map(PathBuf::from)
+                .ok_or(format!("{a} needs a value"))
+        };
+        match a.as_str() {
+            "--lib" => lib = Some(value()?),
+            "--description" => desc = Some(value()?),
+            "--tsv" => tsv = Some(value()?),
+            "--reference" => reference = Some(value()?),
+            _ => return Err(format!("unknown argument {a}")),
+        }
+    }
+    let usage = "usage: bench --lib LIB.so --description modelDescription.xml[.in] [--tsv OUT] [--reference OUT]";
+    Ok((lib.ok_or(usage)?, desc.ok_or(usage)?, tsv, reference))
+}
+
+fn bench() -> Result<()> {
+    let (lib, desc, tsv, reference_out) = parse_args()?;
+    let text = std::fs::read_to_string(&desc).map_err(|e| format!("{}: {e}", desc.display()))?;
+    let d = parse_description(&text)?;
+    let importer = Importer::load(&lib, d)?;
+    let d = &importer.d;
+    let exact = d
+        .solvers
+        .iter()
+        .find(|(n, _)| n == "exact")
+        .map(|&(_, v)| v)
+        .ok_or("no `exact` item in the Solver enumeration")?;
+
+    let mut reference = Vec::new();
+    let r = importer.run(exact, REFERENCE_TOLERANCE, d.step, &mut reference)?;
+    eprintln!(
+        "bench: reference: exact solver at rtol {REFERENCE_TOLERANCE:e}, {} steps, {:.1} ms",
+        fmt_count(r.steps),
+        r.seconds * 1e3
+    );
+    if let Some(path) = &reference_out {
+        let bytes: Vec<u8> = reference.iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+
+    let mut rows = Vec::new();
+    let mut notes = Vec::new();
+    let mut x = Vec::new();
+    for (name, value) in &d.solvers {
+        for &rtol in &TOLERANCES {
+            match importer.timed(*value, rtol, d.step, &mut x) {
+                Ok((run, runs)) => {
+                    let max_error_x = x
+                        .iter()
+                        .zip(&reference)
+                        .map(|(a, b)| (a - b).abs())
+                        .fold(0.0, f64::max);
+                    rows.push(Row {
+                        solver: name.clone(),
+                        rtol,
+                        run,
+                        runs,
+                        max_error_x,
+                    });
+                }
+                Err(e) => {
+                    notes.push(format!("solver {name} at rtol {rtol:e} skipped: {e}"));
+                    break;
+                }
+            }
+        }
+    }
+
+    // Per-step cost at H = 1 ms (exact solver, DefaultExperiment tolerance 1e-8).
+    let (step_run, _) = importer.timed(exact, 1e-8, STEP_COST_H, &mut x)?;
+    let n_steps = ((d.stop - d.start) / STEP_COST_H).round();
+    let per_step_us = step_run.seconds / n_steps * 1e6;
+
+    println!(
+        "In-process through the C ABI: DefaultExperiment {}..{} s, H = {} s, median of >= {MIN_RUNS} runs",
+        d.start, d.stop, d.step
+    );
+    println!(
+        "{:<24} {:>8} {:>10} {:>9} {:>10} {:>14}",
+        "solver", "rtol", "time [ms]", "steps", "rhs evals", "max|err x| [m]"
+    );
+    for r in &rows {
+        println!(
+            "{:<24} {:>8.0e} {:>10.2} {:>9} {:>10} {:>14.2e}",
+            r.solver,
+            r.rtol,
+            r.run.seconds * 1e3,
+            fmt_count(r.run.steps),
+            fmt_count(r.run.rhs_evals),
+            r.max_error_x
+        );
+    }
+    println!(
+        "fmi2DoStep at H = {STEP_COST_H} s (exact, rtol 1e-8, incl. one fmi2GetReal): {per_step_us:.3} us per step ({} internal steps in {n_steps} communication steps)",
+        fmt_count(step_run.steps)
+    );
+    for n in &notes {
+        println!("note: {n}");
+    }
+
+    if let Some(path) = tsv {
+        let mut out =
+            String::from("kind\tsolver\trtol\tseconds\truns\tsteps\trhs_evals\tmax_error_x\n");
+        for r in &rows {
+            out.push_str(&format!(
+                "fmu\t{}\t{:e}\t{:e}\t{}\t{}\t{}\t{:e}\n",
+                r.solver,
+                r.rtol,
+                r.run.seconds,
+                r.runs,
+                fmt_count(r.run.steps),
+                fmt_count(r.run.rhs_evals),
+                r.max_error_x
+            ));
+        }
+        out.push_str(&format!(
+            "step_cost\texact\t1e-8\t{:e}\t1\t{}\t{}\tnan\n",
+            per_step_us * 1e-6,
+            fmt_count(step_run.steps),
+            fmt_count(step_run.rhs_evals)
+        ));
+        for n in &notes {
+            out.push_str(&format!(
+                "note\t{}\t\t\t\t\t\t\n",
+                n.replace(['\t', '\n'], " ")
+            ));
+        }
+        std::fs::write(&path, out).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match bench() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("bench: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counters_from_a_log_line() {
+        let line = "t = 100: solver exact (DOP853, rtol 1e-8): 20001 steps, 0 rejected, 260013 rhs evaluations, next h 5e-3 s";
+        assert_eq!(parse_counters(line), (Some(20001), Some(260013)));
+        assert_eq!(parse_counters("no counters"), (None, None));
+    }
+
+    #[test]
+    fn description_of_the_template() {
+        let t = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../modelDescription.xml.in"
+        ))
+        .unwrap();
+        let d = parse_description(&t).unwrap();
+        assert_eq!(d.vr("x").unwrap(), 20);
+        assert_eq!(d.solvers[0], ("exact".to_string(), 1));
+        assert_eq!((d.start, d.stop, d.step), (0.0, 100.0, 0.005));
+        assert_eq!(d.guid, guid::guid_of_template(&t));
+        assert_eq!(d.model_identifier, "WheelsetBogie");
+    }
+}
