@@ -61,3 +61,72 @@ def test_demo_end_to_end(fmu_path, model_description, tmp_path, capsys):
     png = (tmp_path / "out" / demo.PNG_NAME).read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(png) > 20_000
+
+
+# -- the report: pictures, page, resonance curve and allowed GPE ------------------------
+
+
+def test_demo_writes_the_report(fmu_path, tmp_path, capsys):
+    out, docs = tmp_path / "out", tmp_path / "docs"
+    demo.main(["--fmu", str(fmu_path), "--out", str(out), "--docs", str(docs)])
+    printed = capsys.readouterr().out
+    for name in demo.REPORT_PNGS:
+        png = (out / name).read_bytes()
+        assert png[:8] == b"\x89PNG\r\n\x1a\n", name
+        assert len(png) > 20_000, name
+    page = (out / demo.HTML_NAME).read_text()
+    for name in demo.REPORT_PNGS:
+        assert f'<img src="{name}"' in page, name
+    for name in demo.DOCS_PNGS:
+        assert (docs / name).read_bytes() == (out / name).read_bytes(), name
+    assert "Allowed GPE" in printed and "Allowed GPE" in page
+    assert "Note:" not in printed  # this FMU offers every solver the demo knows
+    points = np.loadtxt(out / demo.POINTS_CSV, delimiter=",", skiprows=1)
+    assert len(points) == len(demo.CONSTANT_SPEED_FRACTIONS)
+    np.testing.assert_allclose(points[:, 1], points[:, 2], rtol=2e-3)  # x: exact vs (17)
+    np.testing.assert_allclose(points[:, 3], points[:, 4], rtol=1e-2, atol=1.0)  # F
+    header = (out / demo.SOLVERS_CSV).read_text().split("\n", 1)[0].split(",")
+    assert header[:3] == ["time", "v1_exact", "x_exact"]
+    assert len(printed.strip().splitlines()) <= 25  # one screen
+
+
+def test_demo_skips_missing_and_failing_solvers(fmu_path, tmp_path, capsys, monkeypatch):
+    # An FMU without the approximate solvers, and one whose solver item is refused.
+    monkeypatch.setattr(demo, "solver_items", lambda md: [("exact", 1), ("bogus", 99)])
+    demo.main(["--fmu", str(fmu_path), "--out", str(tmp_path)])
+    printed = capsys.readouterr().out
+    assert "Note: solver 'perturbation' is not in this FMU's Solver enumeration: skipped" in printed
+    assert "Note: solver 'bogus' failed" in printed
+    assert (tmp_path / demo.PASSAGE_PNG).is_file() and (tmp_path / demo.CURVE_PNG).is_file()
+    assert not (tmp_path / demo.ERRORS_PNG).exists()
+    assert "solver_errors.png" not in (tmp_path / demo.HTML_NAME).read_text()
+
+
+def test_formula_17_and_the_allowed_gpe(model_description, fmu_dir):
+    model = demo.ModelConstants(demo.start_values(model_description))
+    v_res = model.p["R"] * math.sqrt(model.omega_sq)
+    # physics.md section 4: the (17) amplitude peaks near v_res at 2.62 mm; linear in e.
+    assert float(model.x_amplitude(v_res)) == pytest.approx(2.62e-3, rel=2e-3)
+    assert float(model.x_amplitude(v_res, e=1e-4)) == pytest.approx(
+        float(model.x_amplitude(v_res)) / 5, rel=1e-12)
+    assert float(model.force_amplitude(0.0)) == 0.0
+
+    gpe = demo.allowed_gpe(model, 1e-3, 2e3, (0.0, 25.0))
+    assert gpe.e_allowed == min(gpe.e_x, gpe.e_F)
+    assert float(model.force_amplitude(gpe.v_worst_F, e=gpe.e_F)) == pytest.approx(2e3)
+    assert float(model.x_amplitude(gpe.v_worst_x, e=gpe.e_x)) == pytest.approx(1e-3)
+    # The exact solver held at the worst speed with the allowed e reaches the limit.
+    pt = demo.constant_speed_run(fmu_dir, model, gpe.v_worst_F, e=gpe.e_F)
+    assert pt.F_amplitude == pytest.approx(2e3, rel=3e-3)
+    assert pt.speed == pytest.approx(gpe.v_worst_F, rel=1e-3)
+
+
+def test_crests_and_harmonic_fit_of_synthetic_signals():
+    dt, period = 0.005, 2 * math.pi / 45.84
+    t = np.arange(0.0, 5.0, dt)
+    x = 0.3 + 1.5 * np.cos(2 * math.pi * t / period + 0.7)
+    idx, height = demo.crests(x, np.full_like(x, 0.3))
+    assert len(idx) == pytest.approx(5.0 / period, abs=1)
+    np.testing.assert_allclose(height, 1.5, rtol=2e-4)  # sampled 27 times a period
+    phase = 2 * math.pi * t / period
+    assert demo.fit_harmonic(t, phase, x + 0.01 * t) == pytest.approx(1.5, rel=1e-12)
