@@ -1,8 +1,11 @@
 //! `cargo xtask <command>`: the project's automation, in Rust instead of shell scripts.
 //!
 //! - `fmu`: build the release library and package `target/fmu/WheelsetBogie.fmu`
-//! - `demo`: the main job: build the FMU, simulate the default experiment through
-//!   fmpy, write CSV and plots under `results/`, print a summary
+//! - `demo`: the main job: build the FMU, simulate through fmpy, write the report
+//!   (`results/index.html` with its plots and CSV), print a summary; refreshes the
+//!   pictures in `docs/` that the README and the FMU's documentation show
+//! - `bench`: time the FMU in-process through the C ABI (the `bench` crate), scipy's
+//!   solve_ivp and fmpy (`python/bench.py`); prints one table
 //! - `test`: everything the README's test command promises: install what is missing,
 //!   run the Rust tests, package the FMU, run the Python tests in real importers
 //!
@@ -25,9 +28,10 @@ fn main() -> ExitCode {
     let r = match args.first().map(String::as_str) {
         Some("fmu") => fmu().map(|p| println!("{}", p.display())),
         Some("demo") => demo(&args[1..]),
+        Some("bench") => bench(),
         Some("test") => test(),
         Some("prereqs") => prerequisites(),
-        _ => Err("usage: cargo xtask <fmu|demo|test|prereqs>\n  fmu    build and package target/fmu/WheelsetBogie.fmu\n  demo   build, simulate the default experiment, write results/ (CSV, plots, summary)\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang and the Python environment only".into()),
+        _ => Err("usage: cargo xtask <fmu|demo|bench|test|prereqs>\n  fmu    build and package target/fmu/WheelsetBogie.fmu\n  demo   build, simulate, write the report results/index.html (plots, CSV) and print a summary\n  bench  time the FMU through the C ABI, scipy and fmpy; print one table\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang and the Python environment only".into()),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
@@ -248,7 +252,27 @@ fn fmu() -> Result<PathBuf> {
     let path = out_dir.join(format!("{MODEL}.fmu"));
     let binary = std::fs::read(&lib).map_err(|e| format!("{}: {e}", lib.display()))?;
 
-    let file = std::fs::File::create(&path).map_err(|e| e.to_string())?;
+    let images = documentation_images(&root().join("docs"))?;
+    package(&path, &xml, &binary, &doc, &images)?;
+    eprintln!(
+        "xtask: packaged {} (GUID {})",
+        path.display(),
+        guid::guid_of_template(&template)
+    );
+    Ok(path)
+}
+
+/// Writes the FMU archive: description, binary, documentation (index.html plus the
+/// images it shows, next to it in `documentation/`) and an empty-but-present resources
+/// folder.
+fn package(
+    path: &Path,
+    xml: &str,
+    binary: &[u8],
+    doc: &str,
+    images: &[(String, Vec<u8>)],
+) -> Result {
+    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut zip = zip::ZipWriter::new(file);
     let opts = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated);
@@ -257,19 +281,33 @@ fn fmu() -> Result<PathBuf> {
         zip.write_all(data).map_err(|e| e.to_string())
     };
     add("modelDescription.xml", xml.as_bytes())?;
-    add(&format!("binaries/linux64/{MODEL}.so"), &binary)?;
+    add(&format!("binaries/linux64/{MODEL}.so"), binary)?;
     add("documentation/index.html", doc.as_bytes())?;
+    for (name, data) in images {
+        add(&format!("documentation/{name}"), data)?;
+    }
     add(
         "resources/README.txt",
         b"WheelsetBogie needs no resources; this folder exists because some importers expect it.\n",
     )?;
     zip.finish().map_err(|e| e.to_string())?;
-    eprintln!(
-        "xtask: packaged {} (GUID {})",
-        path.display(),
-        guid::guid_of_template(&template)
-    );
-    Ok(path)
+    Ok(())
+}
+
+/// Every `*.png` in `docs/` (name, bytes), sorted by name: the pictures that the FMU's
+/// documentation shows (the resonance curve, written by `cargo xtask demo`).
+fn documentation_images(docs: &Path) -> Result<Vec<(String, Vec<u8>)>> {
+    let mut images = Vec::new();
+    for entry in std::fs::read_dir(docs).map_err(|e| format!("{}: {e}", docs.display()))? {
+        let path = entry.map_err(|e| e.to_string())?.path();
+        if path.extension().is_some_and(|x| x == "png") {
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            let data = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            images.push((name, data));
+        }
+    }
+    images.sort();
+    Ok(images)
 }
 
 fn demo(args: &[String]) -> Result {
@@ -282,7 +320,37 @@ fn demo(args: &[String]) -> Result {
         .arg(&fmu)
         .arg("--out")
         .arg(&out)
+        .arg("--docs")
+        .arg(root().join("docs"))
         .args(args))
+}
+
+/// The benchmark: the library through the C ABI (the `bench` binary), then scipy and
+/// fmpy (`python/bench.py`), which prints the combined table. Figures only, no asserts.
+fn bench() -> Result {
+    ensure_venv()?;
+    let fmu = fmu()?;
+    run(cargo().args(["build", "--release", "--package", "bench"]))?;
+    let out = target_dir().join("bench");
+    std::fs::create_dir_all(&out).map_err(|e| e.to_string())?;
+    let (tsv, reference) = (out.join("fmu.tsv"), out.join("reference_x.f64"));
+    run(Command::new(target_dir().join("release").join("bench"))
+        .arg("--lib")
+        .arg(target_dir().join("release").join("libwheelset_bogie.so"))
+        .arg("--description")
+        .arg(root().join("modelDescription.xml.in"))
+        .arg("--tsv")
+        .arg(&tsv)
+        .arg("--reference")
+        .arg(&reference))?;
+    run(Command::new(python())
+        .arg(root().join("python").join("bench.py"))
+        .arg("--fmu")
+        .arg(&fmu)
+        .arg("--fmu-results")
+        .arg(&tsv)
+        .arg("--reference")
+        .arg(&reference))
 }
 
 fn test() -> Result {
@@ -394,6 +462,35 @@ mod tests {
         // Any change of the interface changes the GUID.
         let changed = t.replace("name=\"M\"", "name=\"M_in\"");
         assert_ne!(guid::guid_of_template(&changed), guid::guid_of_template(&t));
+    }
+
+    /// Every picture that docs/index.html shows is packaged next to it, the resonance
+    /// curve among them.
+    #[test]
+    fn documentation_pictures_are_packaged() {
+        let docs = root().join("docs");
+        let index = std::fs::read_to_string(docs.join("index.html")).unwrap();
+        let shown: Vec<&str> = index
+            .split("<img src=\"")
+            .skip(1)
+            .map(|rest| &rest[..rest.find('"').unwrap()])
+            .collect();
+        assert!(shown.contains(&"resonance_curve.png"), "{shown:?}");
+
+        let images = documentation_images(&docs).unwrap();
+        let path = std::env::temp_dir().join(format!("xtask-test-{}.fmu", std::process::id()));
+        package(&path, "<xml/>", b"\x7fELF", &index, &images).unwrap();
+        let mut zip = zip::ZipArchive::new(std::fs::File::open(&path).unwrap()).unwrap();
+        for name in &shown {
+            let mut entry = zip
+                .by_name(&format!("documentation/{name}"))
+                .unwrap_or_else(|_| panic!("{name} is shown but not packaged"));
+            let mut data = Vec::new();
+            std::io::Read::read_to_end(&mut entry, &mut data).unwrap();
+            assert_eq!(data, std::fs::read(docs.join(name)).unwrap(), "{name}");
+        }
+        assert!(zip.by_name("documentation/index.html").is_ok());
+        std::fs::remove_file(&path).unwrap();
     }
 
     #[test]
