@@ -44,7 +44,7 @@ from fmpy.fmi2 import FMU2Slave
 from scipy.integrate import solve_ivp
 
 #: Tolerances tried for scipy (rtol; atol = rtol times each state's natural scale).
-SCIPY_TOLERANCES = [1e-6, 1e-8, 1e-10, 1e-12]
+SCIPY_TOLERANCES = [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]
 #: The accuracy target of the issue: max |error in x| over the run [m].
 TARGET_ERROR = 1e-9
 #: Target wall time of the default experiment [s].
@@ -290,6 +290,16 @@ def main(argv: list[str] | None = None) -> None:
         print(f"- matched accuracy (max |error in x| <= {TARGET_ERROR:g} m): scipy {method} "
               f"{sp.seconds * 1e3:.0f} ms (rtol {sp.rtol:g}, error {sp.max_error_x:.1e} m) vs "
               f"FMU {fmu_best.seconds * 1e3:.2f} ms: {ratio:.0f}x faster{target}")
+    most_accurate = min((r for r in rows if r.implementation == "scipy solve_ivp"),
+                        key=lambda r: r.max_error_x)
+    fmu_exact = [r for r in rows if r.implementation == "FMU via C ABI" and r.solver == "exact"]
+    if fmu_exact:
+        fastest = min(fmu_exact, key=lambda r: r.seconds)
+        print(f"- at the FMU's own accuracy: the most accurate scipy run ({most_accurate.solver}, "
+              f"rtol {most_accurate.rtol:g}, error {most_accurate.max_error_x:.1e} m) takes "
+              f"{most_accurate.seconds * 1e3:.0f} ms, "
+              f"{most_accurate.seconds / fastest.seconds:.0f}x the FMU's "
+              f"{fastest.seconds * 1e3:.2f} ms (error {fastest.max_error_x:.1e} m)")
     line = f"- one fmi2DoStep at H = {STEP_H * 1e3:g} ms through fmpy: {fmpy_step * 1e6:.2f} us"
     if noop_step is not None:
         share = fmpy_step - noop_step

@@ -337,9 +337,20 @@ fn fmt_count(c: Option<u64>) -> String {
     c.map_or_else(|| "n/a".into(), |v| v.to_string())
 }
 
-fn parse_args() -> Result<(PathBuf, PathBuf, Option<PathBuf>, Option<PathBuf>)> {
+/// Command-line arguments.
+struct Args {
+    lib: PathBuf,
+    description: PathBuf,
+    tsv: Option<PathBuf>,
+    reference: Option<PathBuf>,
+    /// `--profile SOLVER`: one run of the default experiment with that solver at rtol
+    /// 1e-8 and nothing else, for `valgrind --tool=callgrind`.
+    profile: Option<String>,
+}
+
+fn parse_args() -> Result<Args> {
     let mut args = std::env::args().skip(1);
-    let (mut lib, mut desc, mut tsv, mut reference) = (None, None, None, None);
+    let (mut lib, mut desc, mut tsv, mut reference, mut profile) = (None, None, None, None, None);
     while let Some(a) = args.next() {
         let mut value = || {
             args.next()
@@ -351,19 +362,43 @@ fn parse_args() -> Result<(PathBuf, PathBuf, Option<PathBuf>, Option<PathBuf>)> 
             "--description" => desc = Some(value()?),
             "--tsv" => tsv = Some(value()?),
             "--reference" => reference = Some(value()?),
+            "--profile" => profile = Some(value()?.to_string_lossy().into_owned()),
             _ => return Err(format!("unknown argument {a}")),
         }
     }
-    let usage = "usage: bench --lib LIB.so --description modelDescription.xml[.in] [--tsv OUT] [--reference OUT]";
-    Ok((lib.ok_or(usage)?, desc.ok_or(usage)?, tsv, reference))
+    let usage = "usage: bench --lib LIB.so --description modelDescription.xml[.in] [--tsv OUT] [--reference OUT] [--profile SOLVER]";
+    Ok(Args {
+        lib: lib.ok_or(usage)?,
+        description: desc.ok_or(usage)?,
+        tsv,
+        reference,
+        profile,
+    })
 }
 
 fn bench() -> Result<()> {
-    let (lib, desc, tsv, reference_out) = parse_args()?;
-    let text = std::fs::read_to_string(&desc).map_err(|e| format!("{}: {e}", desc.display()))?;
+    let Args {
+        lib,
+        description,
+        tsv,
+        reference: reference_out,
+        profile,
+    } = parse_args()?;
+    let text = std::fs::read_to_string(&description)
+        .map_err(|e| format!("{}: {e}", description.display()))?;
     let d = parse_description(&text)?;
     let importer = Importer::load(&lib, d)?;
     let d = &importer.d;
+    if let Some(name) = profile {
+        let &(_, value) = d
+            .solvers
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| format!("no solver {name:?}"))?;
+        let run = importer.run(value, 1e-8, d.step, &mut Vec::new())?;
+        println!("{name}: {:.2} ms", run.seconds * 1e3);
+        return Ok(());
+    }
     let exact = d
         .solvers
         .iter()
