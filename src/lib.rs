@@ -3,18 +3,16 @@
 //! eccentricity. See ARCHITECTURE.md for the map of the code.
 //!
 //! Three rooms: [`model`] (physics and solvers, no FMI), [`fmi`] (the FMI layer, no
-//! physics), and [`wheelset`] (the generated variable table and the join between them).
+//! physics, in its own crate), and [`wheelset`] (the generated variable table and the
+//! join between them).
 
 #![warn(missing_docs)]
 
-pub mod fmi;
+/// The FMI layer shared with the repository's other FMUs (the `fmi-layer` crate).
+pub use fmi_layer as fmi;
 pub mod model;
 pub mod wheelset;
 
-/// The GUID algorithm shared with `build.rs` and the xtask.
-#[path = "guid.rs"]
-pub mod guid;
-
 pub use wheelset::WheelsetBogie;
 
-export_fmi2!(crate::wheelset::WheelsetBogie);
+fmi_layer::export_fmi2!(crate::wheelset::WheelsetBogie);

@@ -22,8 +22,7 @@ use std::time::Instant;
 
 use fmi_sys::fmi2::*;
 
-#[path = "../../src/guid.rs"]
-mod guid;
+use fmi_codegen::guid;
 
 /// Tolerances of the sweep.
 const TOLERANCES: [f64; 5] = [1e-6, 1e-8, 1e-9, 1e-10, 1e-12];

@@ -16,8 +16,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
-#[path = "../../src/guid.rs"]
-mod guid;
+use fmi_codegen::guid;
 
 const MODEL: &str = "WheelsetBogie";
 

@@ -1,9 +1,9 @@
 //! The GUID of the model description, derived from its text.
 //!
-//! This file is compiled three times: by `build.rs` (the GUID baked into the library),
-//! by the xtask (the GUID written into the packaged `modelDescription.xml`), and by the
-//! library itself (so tests can recompute it). One function, so the two can never
-//! disagree, and any change of the template's text changes the GUID.
+//! One function, used by each model's `build.rs` (through [`crate::build`]: the GUID
+//! baked into the library) and by the xtask (the GUID written into the packaged
+//! `modelDescription.xml`), so the two can never disagree; any change of the template's
+//! text changes the GUID.
 
 /// FNV-1a, 128 bit: a well-specified, dependency-free hash. Collision resistance against
 /// an adversary is not needed; telling two interface versions apart is.

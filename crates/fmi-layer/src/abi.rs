@@ -110,10 +110,10 @@ pub unsafe fn call<M: Model>(
 /// Logs a call with its arguments under logCalls (formats only when the category is on).
 macro_rules! trace {
     ($inst:expr, $($arg:tt)*) => {
-        if $inst.logger.enabled($crate::fmi::logger::CALLS) {
+        if $inst.logger.enabled($crate::logger::CALLS) {
             $inst.logger.log(
                 ::fmi_sys::fmi2::fmi2Status_fmi2OK,
-                $crate::fmi::logger::CALLS,
+                $crate::logger::CALLS,
                 format_args!($($arg)*),
             );
         }
@@ -820,10 +820,10 @@ macro_rules! export_fmi2 {
     ($model:ty) => {
         mod fmi2_exports {
             #![allow(non_snake_case, clippy::missing_safety_doc)]
-            use ::fmi_sys::fmi2::*;
-            use $crate::fmi::abi;
-            use $crate::fmi::state;
-            use $crate::fmi::vars::BaseType;
+            use $crate::abi;
+            use $crate::fmi_sys::fmi2::*;
+            use $crate::state;
+            use $crate::vars::BaseType;
             type Model = $model;
             const ME: &str = "this FMU implements Co-Simulation only";
 
@@ -1314,9 +1314,9 @@ macro_rules! export_fmi2 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fmi::snapshot::{DecodeError, Decoder, Encoder};
-    use crate::fmi::vars::{VarInfo, VariableStore};
-    use crate::fmi::StepFailure;
+    use crate::snapshot::{DecodeError, Decoder, Encoder};
+    use crate::vars::{VarInfo, VariableStore};
+    use crate::StepFailure;
 
     #[derive(Clone, Copy, Default, Debug)]
     struct NoVariables;
