@@ -813,6 +813,76 @@ pub unsafe fn unsupported<M: Model>(
     }
 }
 
+/// fmi2SetRealInputDerivatives
+///
+/// # Safety
+/// Arrays of `nvr` elements, or NULL with `nvr == 0`.
+pub unsafe fn set_real_input_derivatives<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    const F: &str = "fmi2SetRealInputDerivatives";
+    unsafe {
+        call::<M>(c, F, state::SET_REAL_INPUT_DERIVATIVES, |inst| {
+            let vrs = slice(vr, nvr, F, "vr")?;
+            let orders = slice(order, nvr, F, "order")?;
+            let values = slice(value, nvr, F, "value")?;
+            inst.set_real_input_derivatives(vrs, orders, values)
+        })
+    }
+}
+
+/// fmi2GetRealOutputDerivatives
+///
+/// # Safety
+/// Arrays of `nvr` elements, or NULL with `nvr == 0`.
+pub unsafe fn get_real_output_derivatives<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    const F: &str = "fmi2GetRealOutputDerivatives";
+    unsafe {
+        call::<M>(c, F, state::GET_REAL_OUTPUT_DERIVATIVES, |inst| {
+            let vrs = slice(vr, nvr, F, "vr")?;
+            let orders = slice(order, nvr, F, "order")?;
+            let out = slice_mut(value, nvr, F, "value")?;
+            inst.get_real_output_derivatives(vrs, orders, out)
+        })
+    }
+}
+
+/// fmi2GetDirectionalDerivative
+///
+/// # Safety
+/// `v_unknown`, `dv_unknown` of `n_unknown` and `v_known`, `dv_known` of `n_known`
+/// elements, each NULL only with a zero length.
+pub unsafe fn get_directional_derivative<M: Model>(
+    c: fmi2Component,
+    v_unknown: *const fmi2ValueReference,
+    n_unknown: usize,
+    v_known: *const fmi2ValueReference,
+    n_known: usize,
+    dv_known: *const fmi2Real,
+    dv_unknown: *mut fmi2Real,
+) -> fmi2Status {
+    const F: &str = "fmi2GetDirectionalDerivative";
+    unsafe {
+        call::<M>(c, F, state::GET_DIRECTIONAL_DERIVATIVE, |inst| {
+            let unknowns = slice(v_unknown, n_unknown, F, "vUnknown_ref")?;
+            let knowns = slice(v_known, n_known, F, "vKnown_ref")?;
+            let dk = slice(dv_known, n_known, F, "dvKnown")?;
+            let du = slice_mut(dv_unknown, n_unknown, F, "dvUnknown")?;
+            inst.get_directional_derivative(unknowns, knowns, dk, du)
+        })
+    }
+}
+
 /// Exports the complete FMI 2.0 API (every function of `fmi2Functions.h`) for one model,
 /// and checks each signature at compile time against the header's function type.
 #[macro_export]
@@ -1098,20 +1168,14 @@ macro_rules! export_fmi2 {
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
                 c: fmi2Component,
-                _u: *const fmi2ValueReference,
-                _nu: usize,
-                _k: *const fmi2ValueReference,
-                _nk: usize,
-                _dk: *const fmi2Real,
-                _du: *mut fmi2Real,
+                u: *const fmi2ValueReference,
+                nu: usize,
+                k: *const fmi2ValueReference,
+                nk: usize,
+                dk: *const fmi2Real,
+                du: *mut fmi2Real,
             ) -> fmi2Status {
-                unsafe {
-                    abi::unsupported::<Model>(
-                        c,
-                        "fmi2GetDirectionalDerivative",
-                        "providesDirectionalDerivative is false",
-                    )
-                }
+                unsafe { abi::get_directional_derivative::<Model>(c, u, nu, k, nk, dk, du) }
             }
             const _: fmi2GetDirectionalDerivativeTYPE = Some(fmi2GetDirectionalDerivative);
             /// fmi2EnterEventMode (Model Exchange)
@@ -1207,36 +1271,24 @@ macro_rules! export_fmi2 {
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
                 c: fmi2Component,
-                _vr: *const fmi2ValueReference,
-                _n: usize,
-                _o: *const fmi2Integer,
-                _v: *const fmi2Real,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                o: *const fmi2Integer,
+                v: *const fmi2Real,
             ) -> fmi2Status {
-                unsafe {
-                    abi::unsupported::<Model>(
-                        c,
-                        "fmi2SetRealInputDerivatives",
-                        "canInterpolateInputs is false",
-                    )
-                }
+                unsafe { abi::set_real_input_derivatives::<Model>(c, vr, n, o, v) }
             }
             const _: fmi2SetRealInputDerivativesTYPE = Some(fmi2SetRealInputDerivatives);
             /// fmi2GetRealOutputDerivatives
             #[no_mangle]
             pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
                 c: fmi2Component,
-                _vr: *const fmi2ValueReference,
-                _n: usize,
-                _o: *const fmi2Integer,
-                _v: *mut fmi2Real,
+                vr: *const fmi2ValueReference,
+                n: usize,
+                o: *const fmi2Integer,
+                v: *mut fmi2Real,
             ) -> fmi2Status {
-                unsafe {
-                    abi::unsupported::<Model>(
-                        c,
-                        "fmi2GetRealOutputDerivatives",
-                        "maxOutputDerivativeOrder is 0",
-                    )
-                }
+                unsafe { abi::get_real_output_derivatives::<Model>(c, vr, n, o, v) }
             }
             const _: fmi2GetRealOutputDerivativesTYPE = Some(fmi2GetRealOutputDerivatives);
             /// fmi2DoStep

@@ -49,6 +49,14 @@ pub trait Model: Clone + Send + 'static {
     const LOG_CATEGORIES: &'static [&'static str];
     /// DefaultExperiment tolerance, used when fmi2SetupExperiment defines none.
     const DEFAULT_TOLERANCE: f64;
+    /// CoSimulation canInterpolateInputs: [`Model::set_input_derivative`] is provided.
+    const CAN_INTERPOLATE_INPUTS: bool = false;
+    /// CoSimulation maxOutputDerivativeOrder: [`Model::output_derivative`] answers the
+    /// orders 1 to this.
+    const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = 0;
+    /// CoSimulation providesDirectionalDerivative: [`Model::partial_derivative`] is
+    /// provided.
+    const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = false;
 
     /// A model holding the start values.
     fn new() -> Self;
@@ -77,6 +85,25 @@ pub trait Model: Clone + Send + 'static {
     /// A line of solver statistics for the logSolver category.
     fn step_log(&self, _w: &mut dyn fmt::Write) -> fmt::Result {
         Ok(())
+    }
+    /// Sets the `order`-th time derivative (order ≥ 1, checked by the layer) of the real
+    /// input `vr` (an input, checked by the layer) at the current communication point.
+    /// It holds for the next [`Model::do_step`]: the model interpolates the input over
+    /// that step; after it the input holds its value at the step's end with derivatives
+    /// zero until they are set again.
+    fn set_input_derivative(&mut self, _vr: u32, _order: u32, _value: f64) -> Result<(), String> {
+        Err("input derivatives are not supported".into())
+    }
+    /// The `order`-th time derivative (1 ≤ order ≤ MAX_OUTPUT_DERIVATIVE_ORDER, checked
+    /// by the layer) of the real output `vr` at the current time, from the model (not by
+    /// finite differences).
+    fn output_derivative(&self, _vr: u32, _order: u32) -> Result<f64, String> {
+        Err("output derivatives are not provided".into())
+    }
+    /// ∂unknown/∂known at the current state, with `unknown` an output and `known` an
+    /// input (checked by the layer).
+    fn partial_derivative(&self, _unknown: u32, _known: u32) -> Result<f64, String> {
+        Err("directional derivatives are not provided".into())
     }
     /// Appends the whole model state to a serialized FMU state.
     fn encode(&self, e: &mut Encoder);
@@ -359,6 +386,132 @@ impl<M: Model> Instance<M> {
         M::validate(&candidate).map_err(|m| error(format!("fmi2SetInteger: {m}")))?;
         *self.model.variables_mut() = candidate;
         self.stale = true;
+        Ok(())
+    }
+
+    /// Looks up a Real variable of the given causality for a derivative function.
+    fn real_of(
+        vr: u32,
+        causality: vars::Causality,
+        what: &str,
+        function: &str,
+    ) -> CallResult<&'static VarInfo> {
+        let info = Self::lookup(BaseType::Real, vr, function)?;
+        if info.causality == causality {
+            Ok(info)
+        } else {
+            Err(error(format!(
+                "{function}: {} (value reference {vr}) is not {what}",
+                info.name
+            )))
+        }
+    }
+
+    /// fmi2SetRealInputDerivatives: checked in full before any derivative is applied.
+    pub fn set_real_input_derivatives(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        values: &[f64],
+    ) -> CallResult {
+        const F: &str = "fmi2SetRealInputDerivatives";
+        if !M::CAN_INTERPOLATE_INPUTS {
+            return Err(error(format!("{F}: canInterpolateInputs is false")));
+        }
+        let mut candidate = self.model.clone();
+        for ((&vr, &order), &value) in vrs.iter().zip(orders).zip(values) {
+            let info = Self::real_of(vr, vars::Causality::Input, "an input", F)?;
+            if order < 1 {
+                return Err(error(format!(
+                    "{F}: order = {order} for {} is not allowed: derivative orders start at 1",
+                    info.name
+                )));
+            }
+            check_finite(info.name, value)?;
+            candidate
+                .set_input_derivative(vr, order as u32, value)
+                .map_err(|m| error(format!("{F}: {}: {m}", info.name)))?;
+        }
+        self.model = candidate;
+        self.stale = true;
+        Ok(())
+    }
+
+    /// fmi2GetRealOutputDerivatives.
+    pub fn get_real_output_derivatives(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        values: &mut [f64],
+    ) -> CallResult {
+        const F: &str = "fmi2GetRealOutputDerivatives";
+        let max = M::MAX_OUTPUT_DERIVATIVE_ORDER;
+        if max == 0 {
+            return Err(error(format!("{F}: maxOutputDerivativeOrder is 0")));
+        }
+        for (&vr, &order) in vrs.iter().zip(orders) {
+            let info = Self::real_of(vr, vars::Causality::Output, "an output", F)?;
+            if !(1..=max as i32).contains(&order) {
+                return Err(error(format!(
+                    "{F}: order = {order} for {} is not allowed: maxOutputDerivativeOrder is {max}",
+                    info.name
+                )));
+            }
+        }
+        self.refresh();
+        for ((out, &vr), &order) in values.iter_mut().zip(vrs).zip(orders) {
+            *out = self
+                .model
+                .output_derivative(vr, order as u32)
+                .map_err(|m| error(format!("{F}: {m}")))?;
+        }
+        Ok(())
+    }
+
+    /// fmi2GetDirectionalDerivative: dv_unknown = J dv_known with J the partial
+    /// derivatives of the outputs `unknowns` by the inputs `knowns`.
+    pub fn get_directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> CallResult {
+        const F: &str = "fmi2GetDirectionalDerivative";
+        if !M::PROVIDES_DIRECTIONAL_DERIVATIVE {
+            return Err(error(format!(
+                "{F}: providesDirectionalDerivative is false"
+            )));
+        }
+        for &vr in unknowns {
+            Self::real_of(
+                vr,
+                vars::Causality::Output,
+                "an output (the unknowns of a Co-Simulation FMU)",
+                F,
+            )?;
+        }
+        for (&vr, &dv) in knowns.iter().zip(dv_known) {
+            let info = Self::real_of(
+                vr,
+                vars::Causality::Input,
+                "an input (the knowns of a Co-Simulation FMU)",
+                F,
+            )?;
+            check_finite(info.name, dv)?;
+        }
+        self.refresh();
+        for (out, &u) in dv_unknown.iter_mut().zip(unknowns) {
+            let mut sum = 0.0;
+            for (&k, &dv) in knowns.iter().zip(dv_known) {
+                let j = self
+                    .model
+                    .partial_derivative(u, k)
+                    .map_err(|m| error(format!("{F}: {m}")))?;
+                sum += j * dv;
+            }
+            *out = sum;
+        }
         Ok(())
     }
 
