@@ -7,7 +7,8 @@ pub mod fundamental;
 mod paper_corrections;
 pub mod params;
 pub mod perturbation;
-pub mod rk;
+/// The DOP853 integrator (the `dop853` crate, shared with the other models).
+pub use dop853 as rk;
 pub mod solver;
 pub mod steady;
 

@@ -5,8 +5,10 @@
 //! plain `Copy` data (FMU state get/set/serialize), that never allocates (fmi2DoStep's
 //! hot path), never panics, lands exactly on a given end time, and keeps its step-size
 //! history across calls. Fixed-size arrays (`[f64; N]`) give all of that in ~200 lines.
+//! Shared by every model of the repository; it knows nothing of FMI or of any model.
 
-#[path = "dop853_tableau.rs"]
+#![warn(missing_docs)]
+
 mod tableau;
 use tableau::{A, B, C, E3, E5};
 
