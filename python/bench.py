@@ -229,7 +229,8 @@ def print_table(rows: list[Row], times: np.ndarray) -> None:
     """The Markdown table of every configuration."""
     print(f"Default experiment {times[0]:g}..{times[-1]:g} s, communication step "
           f"{times[1] - times[0]:g} s ({len(times) - 1} steps), one core; error = max |x - x_ref| "
-          "at the communication points, x_ref = FMU exact solver at rtol 1e-13.\n")
+          "at the communication points, x_ref = FMU exact solver at rtol 1e-13 (rows with another "
+          "H: communication step H, error at those points).\n")
     print("| implementation | solver | rtol | time [ms] | steps | rhs evals | max abs error in x [m] |")
     print("|---|---|---:|---:|---:|---:|---:|")
     for r in rows:
@@ -274,22 +275,26 @@ def main(argv: list[str] | None = None) -> None:
     print()
     print_table(rows, times)
     print()
-    fmu_best = cheapest(rows, "FMU via C ABI", "exact", TARGET_ERROR)
-    if fmu_best is not None:
-        print(f"- FMU exact solver at max |error in x| <= {TARGET_ERROR:g} m: "
+    labels = [r.solver for r in rows if r.implementation == "FMU via C ABI"
+              and r.solver.startswith("exact")]
+    for label in dict.fromkeys(labels):  # "exact" (DefaultExperiment's H), then coarser H
+        fmu_best = cheapest(rows, "FMU via C ABI", label, TARGET_ERROR)
+        if fmu_best is None:
+            print(f"- FMU {label}: no run reached max |error in x| <= {TARGET_ERROR:g} m")
+            continue
+        print(f"- FMU {label} at max |error in x| <= {TARGET_ERROR:g} m: "
               f"{fmu_best.seconds * 1e3:.2f} ms (rtol {fmu_best.rtol:g}); target <= "
               f"{TARGET_TIME * 1e3:g} ms: {verdict(fmu_best.seconds <= TARGET_TIME)}")
-    for method in ("DOP853", "LSODA"):
-        sp = cheapest(rows, "scipy solve_ivp", method, TARGET_ERROR)
-        if fmu_best is None or sp is None:
-            print(f"- scipy {method}: no run reached max |error in x| <= {TARGET_ERROR:g} m")
-            continue
-        ratio = sp.seconds / fmu_best.seconds
-        target = f"; target >= {TARGET_SPEEDUP:g}x: {verdict(ratio >= TARGET_SPEEDUP)}" \
-            if method == "DOP853" else ""
-        print(f"- matched accuracy (max |error in x| <= {TARGET_ERROR:g} m): scipy {method} "
-              f"{sp.seconds * 1e3:.0f} ms (rtol {sp.rtol:g}, error {sp.max_error_x:.1e} m) vs "
-              f"FMU {fmu_best.seconds * 1e3:.2f} ms: {ratio:.0f}x faster{target}")
+        for method in ("DOP853", "LSODA"):
+            sp = cheapest(rows, "scipy solve_ivp", method, TARGET_ERROR)
+            if sp is None:
+                print(f"  - scipy {method}: no run reached max |error in x| <= {TARGET_ERROR:g} m")
+                continue
+            ratio = sp.seconds / fmu_best.seconds
+            target = f"; target >= {TARGET_SPEEDUP:g}x: {verdict(ratio >= TARGET_SPEEDUP)}" \
+                if method == "DOP853" else ""
+            print(f"  - matched accuracy: scipy {method} {sp.seconds * 1e3:.0f} ms (rtol "
+                  f"{sp.rtol:g}, error {sp.max_error_x:.1e} m): FMU {ratio:.0f}x faster{target}")
     most_accurate = min((r for r in rows if r.implementation == "scipy solve_ivp"),
                         key=lambda r: r.max_error_x)
     fmu_exact = [r for r in rows if r.implementation == "FMU via C ABI" and r.solver == "exact"]

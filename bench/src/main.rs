@@ -28,6 +28,10 @@ use fmi_codegen::guid;
 const TOLERANCES: [f64; 5] = [1e-6, 1e-8, 1e-9, 1e-10, 1e-12];
 /// Tolerance of the reference run (exact solver).
 const REFERENCE_TOLERANCE: f64 = 1e-13;
+/// A coarser communication step for the exact solver, a multiple of the
+/// DefaultExperiment's, and the tolerances tried with it.
+const COARSE_H: f64 = 0.05;
+const COARSE_TOLERANCES: [f64; 3] = [1e-8, 1e-9, 1e-10];
 /// Communication step for the per-step cost.
 const STEP_COST_H: f64 = 1e-3;
 /// Timed runs per configuration: at least this many ...
@@ -420,13 +424,28 @@ fn bench() -> Result<()> {
     let mut rows = Vec::new();
     let mut notes = Vec::new();
     let mut x = Vec::new();
-    for (name, value) in &d.solvers {
-        for &rtol in &TOLERANCES {
-            match importer.timed(*value, rtol, d.step, &mut x) {
+    // Every solver at the DefaultExperiment's communication step; then the exact solver
+    // at a coarser one, to show what the step count is when H does not bound it.
+    let mut configurations: Vec<(String, i32, f64, &[f64])> = d
+        .solvers
+        .iter()
+        .map(|(name, value)| (name.clone(), *value, d.step, &TOLERANCES[..]))
+        .collect();
+    configurations.push((
+        format!("exact, H = {COARSE_H} s"),
+        exact,
+        COARSE_H,
+        &COARSE_TOLERANCES[..],
+    ));
+    for (name, value, h, tolerances) in configurations {
+        // x at the communication points against the reference at the same instants.
+        let stride = (h / d.step).round() as usize;
+        for &rtol in tolerances {
+            match importer.timed(value, rtol, h, &mut x) {
                 Ok((run, runs)) => {
                     let max_error_x = x
                         .iter()
-                        .zip(&reference)
+                        .zip(reference.iter().step_by(stride))
                         .map(|(a, b)| (a - b).abs())
                         .fold(0.0, f64::max);
                     rows.push(Row {
@@ -455,12 +474,12 @@ fn bench() -> Result<()> {
         d.start, d.stop, d.step
     );
     println!(
-        "{:<24} {:>8} {:>10} {:>9} {:>10} {:>14}",
+        "{:<26} {:>8} {:>10} {:>9} {:>10} {:>14}",
         "solver", "rtol", "time [ms]", "steps", "rhs evals", "max|err x| [m]"
     );
     for r in &rows {
         println!(
-            "{:<24} {:>8.0e} {:>10.2} {:>9} {:>10} {:>14.2e}",
+            "{:<26} {:>8.0e} {:>10.2} {:>9} {:>10} {:>14.2e}",
             r.solver,
             r.rtol,
             r.run.seconds * 1e3,
