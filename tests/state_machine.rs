@@ -156,6 +156,17 @@ fn directional_derivative(f: &Fmu) -> fmi2Status {
         )
     }
 }
+fn input_derivatives(f: &Fmu) -> fmi2Status {
+    unsafe {
+        fmu::fmi2SetRealInputDerivatives(f.c, [vr::M].as_ptr(), 1, [1].as_ptr(), [0.0].as_ptr())
+    }
+}
+fn output_derivatives(f: &Fmu) -> fmi2Status {
+    let mut x = [0.0];
+    unsafe {
+        fmu::fmi2GetRealOutputDerivatives(f.c, [vr::F].as_ptr(), 1, [1].as_ptr(), x.as_mut_ptr())
+    }
+}
 fn model_exchange(f: &Fmu) -> fmi2Status {
     let mut x = [0.0; 4];
     let mut info = fmi2EventInfo::default();
@@ -172,20 +183,6 @@ fn model_exchange(f: &Fmu) -> fmi2Status {
             fmu::fmi2GetEventIndicators(f.c, x.as_mut_ptr(), 0),
             fmu::fmi2GetContinuousStates(f.c, x.as_mut_ptr(), 4),
             fmu::fmi2GetNominalsOfContinuousStates(f.c, x.as_mut_ptr(), 4),
-            fmu::fmi2SetRealInputDerivatives(
-                f.c,
-                [vr::M].as_ptr(),
-                1,
-                [1].as_ptr(),
-                [0.0].as_ptr(),
-            ),
-            fmu::fmi2GetRealOutputDerivatives(
-                f.c,
-                [vr::F].as_ptr(),
-                1,
-                [1].as_ptr(),
-                x.as_mut_ptr(),
-            ),
         ]
     };
     *all.iter().min().unwrap()
@@ -278,9 +275,21 @@ fn every_function_in_every_state() {
             DISCARD,
         ),
         (
-            "fmi2GetDirectionalDerivative (not provided)",
+            "fmi2GetDirectionalDerivative",
             directional_derivative,
-            &[],
+            &values,
+            OK,
+        ),
+        (
+            "fmi2SetRealInputDerivatives",
+            input_derivatives,
+            &[Instantiated, Init, StepComplete],
+            OK,
+        ),
+        (
+            "fmi2GetRealOutputDerivatives",
+            output_derivatives,
+            &[StepComplete, StepFailed, Terminated],
             OK,
         ),
         ("Model Exchange functions", model_exchange, &[], OK),

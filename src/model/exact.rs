@@ -4,48 +4,63 @@
 //! State y = (x1, v1, x, ẋ) with x = x2 − x1: x is millimetres while x1 and x2 grow to
 //! kilometres, and integrating x directly keeps its error independent of |x1|.
 
+use super::dual::{Dual, Scalar};
 use super::fundamental::FundamentalMotion;
-use super::params::{Derived, Initial, Params};
+use super::params::{Derived, Initial, Params, Torque};
 use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
 
 /// Scale of the relative displacement for error control [m]: the GPE response is of
 /// order millimetres for every plausible parameter set.
 pub const X_SCALE: f64 = 1e-3;
 
-/// The equations of motion at a given torque.
+/// Accelerations (x1'', x2'') at state y = (x1, v1, x, ẋ) and torque M: generic, so the
+/// same formula gives values (f64) and derivatives ([`super::dual::Dual`]).
+pub fn accelerations<S: Scalar>(p: &Params, d: &Derived, torque: S, y: &[S; 4]) -> (S, S) {
+    let [x1, v1, x, xd] = *y;
+    let v2 = v1 + xd;
+    let x2 = x1 + x;
+    let coupling = x * p.s + xd * p.k;
+    // Drag opposes the motion: c·v|v| equals the paper's c·v² for v > 0.
+    let a1 = (coupling - v1 * v1.abs() * p.c) / p.m1;
+    let eccentric = v2 * v2 * (x2 / p.r).cos() * (p.m2 * p.e / (p.r * p.r));
+    let a2 = (-coupling + eccentric + torque / p.r) / d.m2_eff;
+    (a1, a2)
+}
+
+/// Contact force F = M/R − Θ x2''/R² (pure rolling).
+pub fn contact_force<S: Scalar>(p: &Params, torque: S, a2: S) -> S {
+    torque / p.r - a2 * (p.theta / (p.r * p.r))
+}
+
+/// Every output of the exact model at state y and torque M.
+pub fn outputs_at<S: Scalar>(p: &Params, d: &Derived, torque: S, y: &[S; 4]) -> Outputs<S> {
+    let (_, a2) = accelerations(p, d, torque, y);
+    let [x1, v1, x, xd] = *y;
+    Outputs {
+        x,
+        x_dot: xd,
+        f: contact_force(p, torque, a2),
+        x1,
+        v1,
+        x2: x1 + x,
+        v2: v1 + xd,
+        wheel_speed: (v1 + xd) / p.r,
+    }
+}
+
+/// The equations of motion over a communication step.
 pub struct Equations<'a> {
     /// Parameters.
     pub p: &'a Params,
     /// Derived quantities of `p`.
     pub d: &'a Derived,
-    /// Driving torque M [N m], constant over the call.
-    pub torque: f64,
-}
-
-impl Equations<'_> {
-    /// Accelerations (x1'', x2'') at state y = (x1, v1, x, ẋ).
-    pub fn accelerations(&self, y: &[f64; 4]) -> (f64, f64) {
-        let p = self.p;
-        let [x1, v1, x, xd] = *y;
-        let v2 = v1 + xd;
-        let x2 = x1 + x;
-        let coupling = p.s * x + p.k * xd;
-        // Drag opposes the motion: c·v|v| equals the paper's c·v² for v > 0.
-        let a1 = (coupling - p.c * v1 * v1.abs()) / p.m1;
-        let eccentric = p.m2 * p.e / (p.r * p.r) * v2 * v2 * (x2 / p.r).cos();
-        let a2 = (-coupling + eccentric + self.torque / p.r) / self.d.m2_eff;
-        (a1, a2)
-    }
-
-    /// Contact force F = M/R − Θ x2''/R² (pure rolling).
-    pub fn contact_force(&self, a2: f64) -> f64 {
-        self.torque / self.p.r - self.p.theta * a2 / (self.p.r * self.p.r)
-    }
+    /// Driving torque over the step.
+    pub torque: Torque,
 }
 
 impl OdeSystem<4> for Equations<'_> {
-    fn rhs(&self, _t: f64, y: &[f64; 4], dy: &mut [f64; 4]) {
-        let (a1, a2) = self.accelerations(y);
+    fn rhs(&self, t: f64, y: &[f64; 4], dy: &mut [f64; 4]) {
+        let (a1, a2) = accelerations(self.p, self.d, self.torque.at(t), y);
         dy[0] = y[1];
         dy[1] = a1;
         dy[2] = y[3];
@@ -53,25 +68,65 @@ impl OdeSystem<4> for Equations<'_> {
     }
 }
 
-/// Every output of the model at one instant.
+/// Every output of the model at one instant (values for `S = f64`, derivatives in the
+/// `du` parts for `S = Dual`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Outputs {
+pub struct Outputs<S = f64> {
     /// x = x2 − x1 [m].
-    pub x: f64,
+    pub x: S,
     /// ẋ [m/s].
-    pub x_dot: f64,
+    pub x_dot: S,
     /// Contact force F [N].
-    pub f: f64,
+    pub f: S,
     /// Bogie position [m].
-    pub x1: f64,
+    pub x1: S,
     /// Bogie speed [m/s].
-    pub v1: f64,
+    pub v1: S,
     /// Wheelset position [m].
-    pub x2: f64,
+    pub x2: S,
     /// Wheelset speed [m/s].
-    pub v2: f64,
+    pub v2: S,
     /// Wheel angular speed v2/R [rad/s].
-    pub wheel_speed: f64,
+    pub wheel_speed: S,
+}
+
+impl Outputs<Dual> {
+    /// The values.
+    pub fn values(&self) -> Outputs {
+        self.map(|s| s.re)
+    }
+
+    /// The derivatives.
+    pub fn derivatives(&self) -> Outputs {
+        self.map(|s| s.du)
+    }
+
+    fn map(&self, f: impl Fn(Dual) -> f64) -> Outputs {
+        Outputs {
+            x: f(self.x),
+            x_dot: f(self.x_dot),
+            f: f(self.f),
+            x1: f(self.x1),
+            v1: f(self.v1),
+            x2: f(self.x2),
+            v2: f(self.v2),
+            wheel_speed: f(self.wheel_speed),
+        }
+    }
+}
+
+/// y + ε ẏ: the state moving along `dy` (for time derivatives along the motion).
+pub fn moving<const N: usize>(y: &[f64; N], dy: &[f64; N]) -> [Dual; N] {
+    let mut out = [Dual::default(); N];
+    for i in 0..N {
+        out[i] = Dual::new(y[i], dy[i]);
+    }
+    out
+}
+
+/// The state held: every component constant (for partial derivatives by an input).
+pub fn held<const N: usize>(y: &[f64; N]) -> [Dual; N] {
+    y.map(Dual::cst)
 }
 
 /// The exact solver's state: plain data, copied whole into an FMU state.
@@ -113,11 +168,12 @@ impl ExactSolver {
         &mut self,
         p: &Params,
         d: &Derived,
-        torque: f64,
+        torque: impl Into<Torque>,
         rtol: f64,
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
+        let torque = torque.into();
         // On failure both parts are left at the same time: the companion first (if it
         // fails, nothing has moved), then y, and the companion is re-run to where y
         // stopped if y fails.
@@ -142,19 +198,21 @@ impl ExactSolver {
 
     /// The outputs at the current state and torque.
     pub fn outputs(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
-        let eq = Equations { p, d, torque };
-        let (_, a2) = eq.accelerations(&self.y);
-        let [x1, v1, x, xd] = self.y;
-        Outputs {
-            x,
-            x_dot: xd,
-            f: eq.contact_force(a2),
-            x1,
-            v1,
-            x2: x1 + x,
-            v2: v1 + xd,
-            wheel_speed: (v1 + xd) / p.r,
-        }
+        outputs_at(p, d, torque, &self.y)
+    }
+
+    /// The time derivatives of the outputs at the current state, for the torque value
+    /// and rate `torque`.
+    pub fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
+        let mut dy = [0.0; 4];
+        Equations { p, d, torque }.rhs(torque.t0, &self.y, &mut dy);
+        let m = Dual::new(torque.value, torque.rate);
+        outputs_at(p, d, m, &moving(&self.y, &dy)).derivatives()
+    }
+
+    /// The partial derivatives of the outputs by the torque M.
+    pub fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
+        outputs_at(p, d, Dual::new(torque, 1.0), &held(&self.y)).derivatives()
     }
 
     /// Work counters of the exact equations (not of the companion).
@@ -181,7 +239,7 @@ mod tests {
         let eq = Equations {
             p: &p,
             d: &d,
-            torque: 1500.0,
+            torque: 1500.0.into(),
         };
         let y = [0.1, 10.0, 1e-3, 0.02];
         let mut dy = [0.0; 4];
@@ -196,7 +254,7 @@ mod tests {
         assert_eq!(dy[2], 0.02);
         assert!((dy[3] - (a2 - a1)).abs() < 1e-12);
         // F from the rolling balance Θ x2''/R = M − F R.
-        let f = eq.contact_force(a2);
+        let f = contact_force(&p, 1500.0, a2);
         assert!((p.theta * a2 / p.r - (1500.0 - f * p.r)).abs() < 1e-9);
     }
 }

@@ -9,33 +9,34 @@
 //! The drag is written c·v|v| (= the paper's c v² for v > 0) so that it opposes the
 //! motion in both directions, as in the exact solver.
 
-use super::params::{Derived, Initial, Params};
+use super::dual::Scalar;
+use super::params::{Derived, Initial, Params, Torque};
 use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
 
 /// Acceleration a of the fundamental motion at speed `v` and torque `torque` [m/s²].
-pub fn acceleration(p: &Params, d: &Derived, torque: f64, v: f64) -> f64 {
-    (torque / p.r - p.c * v * v.abs()) / d.total_mass
+pub fn acceleration<S: Scalar>(p: &Params, d: &Derived, torque: S, v: S) -> S {
+    (torque / p.r - v * v.abs() * p.c) / d.total_mass
 }
 
-/// Time derivative of the fundamental acceleration at constant torque,
-/// ȧ = −2 c |v| a/(m1 + m2*) [m/s³].
-pub fn jerk(p: &Params, d: &Derived, torque: f64, v: f64) -> f64 {
-    -2.0 * p.c * v.abs() * acceleration(p, d, torque, v) / d.total_mass
+/// Time derivative of the fundamental acceleration for a torque changing at
+/// `torque_rate`, ȧ = (Ṁ/R − 2 c |v| a)/(m1 + m2*) [m/s³].
+pub fn jerk<S: Scalar>(p: &Params, d: &Derived, torque: S, torque_rate: S, v: S) -> S {
+    (torque_rate / p.r - v.abs() * acceleration(p, d, torque, v) * (2.0 * p.c)) / d.total_mass
 }
 
-/// The fundamental motion as an ODE system with state (v, s_f), at constant torque.
+/// The fundamental motion as an ODE system with state (v, s_f).
 pub struct Fundamental<'a> {
     /// Parameters.
     pub p: &'a Params,
     /// Derived quantities of `p`.
     pub d: &'a Derived,
-    /// Driving torque M [N m], constant over the call.
-    pub torque: f64,
+    /// Driving torque over the call.
+    pub torque: Torque,
 }
 
 impl OdeSystem<2> for Fundamental<'_> {
-    fn rhs(&self, _t: f64, y: &[f64; 2], dy: &mut [f64; 2]) {
-        dy[0] = acceleration(self.p, self.d, self.torque, y[0]);
+    fn rhs(&self, t: f64, y: &[f64; 2], dy: &mut [f64; 2]) {
+        dy[0] = acceleration(self.p, self.d, self.torque.at(t), y[0]);
         dy[1] = y[0];
     }
 }
@@ -79,22 +80,25 @@ impl FundamentalMotion {
         }
     }
 
-    /// Advances from t to t_end at constant torque: in closed form ([`propagate`]) where
-    /// there is one, else by DOP853.
+    /// Advances from t to t_end: for a constant torque in closed form ([`propagate`])
+    /// where there is one, else by DOP853.
     pub fn advance(
         &mut self,
         p: &Params,
         d: &Derived,
-        torque: f64,
+        torque: impl Into<Torque>,
         rtol: f64,
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
-        if let Some((v, ds)) = propagate(p, d, torque, self.y[0], t_end - *t) {
-            if v.is_finite() && ds.is_finite() {
-                self.y = [v, self.y[1] + ds];
-                *t = t_end;
-                return Ok(());
+        let torque = torque.into();
+        if torque.rate == 0.0 {
+            if let Some((v, ds)) = propagate(p, d, torque.value, self.y[0], t_end - *t) {
+                if v.is_finite() && ds.is_finite() {
+                    self.y = [v, self.y[1] + ds];
+                    *t = t_end;
+                    return Ok(());
+                }
             }
         }
         let sys = Fundamental { p, d, torque };
@@ -213,7 +217,11 @@ mod tests {
 
     fn integrate(p: &Params, torque: f64, v0: f64, t_end: f64) -> (f64, f64) {
         let d = p.derived();
-        let sys = Fundamental { p, d: &d, torque };
+        let sys = Fundamental {
+            p,
+            d: &d,
+            torque: torque.into(),
+        };
         let tol = Tolerance {
             rtol: 1e-12,
             nominal: [d.v_res, p.r],
@@ -320,10 +328,12 @@ mod tests {
         let (m, v) = (2500.0, 17.0);
         let printed = (m * p.r - p.c * p.r * p.r * v * v) / ((p.m1 + p.m2) * p.r * p.r + p.theta);
         assert!((acceleration(&p, &d, m, v) - printed).abs() < 1e-15);
-        let h = 1e-4;
+        // Along the motion with the torque ramping at m_dot: d/dt a(M(t), v(t)).
+        let (h, m_dot) = (1e-4, 300.0);
         let a = acceleration(&p, &d, m, v);
-        let fd =
-            (acceleration(&p, &d, m, v + h * a) - acceleration(&p, &d, m, v - h * a)) / (2.0 * h);
-        assert!((jerk(&p, &d, m, v) - fd).abs() < 1e-12, "{}", fd);
+        let fd = (acceleration(&p, &d, m + h * m_dot, v + h * a)
+            - acceleration(&p, &d, m - h * m_dot, v - h * a))
+            / (2.0 * h);
+        assert!((jerk(&p, &d, m, m_dot, v) - fd).abs() < 1e-12, "{}", fd);
     }
 }

@@ -1,6 +1,7 @@
 //! The wheelset/bogie model: parameters, equations and solvers. Nothing here knows of
 //! FMI; the binding in `crate::wheelset` maps variables to these types.
 
+pub mod dual;
 pub mod exact;
 pub mod fundamental;
 #[cfg(test)]
@@ -13,5 +14,5 @@ pub mod solver;
 pub mod steady;
 
 pub use exact::{ExactSolver, Outputs};
-pub use params::{Derived, Initial, Params};
+pub use params::{Derived, Initial, Params, Torque};
 pub use solver::{AllOutputs, Solver, SolverKind};

@@ -95,9 +95,10 @@
 //! paper's expansion about a better fundamental motion, at the cost of one more
 //! sin/cos pair per right-hand side.
 
-use super::exact::{Outputs, X_SCALE};
+use super::dual::{Dual, Scalar};
+use super::exact::{contact_force, held, moving, Outputs, X_SCALE};
 use super::fundamental::acceleration;
-use super::params::{Derived, Initial, Params};
+use super::params::{Derived, Initial, Params, Torque};
 use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
 
 /// Number of states of the augmented system.
@@ -150,44 +151,44 @@ pub fn check(p: &Params) -> Result<(), String> {
     }
 }
 
-/// The augmented perturbation system at a given torque.
-pub struct Equations<'a> {
+/// The formulas of the expansion, generic over [`Scalar`] so that the same code gives
+/// the outputs' values and their exact derivatives.
+#[derive(Clone, Copy)]
+pub struct Series<'a> {
     /// Parameters.
     pub p: &'a Params,
     /// Derived quantities of `p`.
     pub d: &'a Derived,
-    /// Driving torque M [N m], constant over the call.
-    pub torque: f64,
     /// Which expansion.
     pub expansion: Expansion,
 }
 
-impl Equations<'_> {
+impl Series<'_> {
     /// (ω/ω1)² = 1 + m1/m2*.
     fn omega_ratio_sq(&self) -> f64 {
         self.d.omega_sq / self.d.omega1_sq
     }
 
     /// Fundamental speed v = u10' + μ2 u0' (module docs).
-    fn fundamental_speed(&self, y: &[f64; N]) -> f64 {
-        y[U10D] + self.d.m2_eff / self.d.total_mass * y[U0D]
+    pub fn fundamental_speed<S: Scalar>(&self, y: &[S; N]) -> S {
+        y[U10D] + y[U0D] * (self.d.m2_eff / self.d.total_mass)
     }
 
     /// Eccentric forcing of the first order, (ε/R) u20'² cos(u20/R), and the second-order
     /// term g2 of the corrected expansion (0 for the first order), both per unit m2*.
-    fn eccentric(&self, y: &[f64; N]) -> (f64, f64) {
+    fn eccentric<S: Scalar>(&self, y: &[S; N]) -> (S, S) {
         let r = self.p.r;
         let eps_r = self.d.epsilon / r;
         let u20 = y[U10] + y[U0];
         let u20d = y[U10D] + y[U0D];
         let (sin, cos) = (u20 / r).sin_cos();
-        let first = eps_r * u20d * u20d * cos;
+        let first = u20d * u20d * cos * eps_r;
         let second = match self.expansion {
-            Expansion::FirstOrder => 0.0,
+            Expansion::FirstOrder => S::cst(0.0),
             Expansion::Corrected => {
                 let w2 = y[W1] + y[W];
                 let w2d = y[W1D] + y[WD];
-                eps_r * u20d * (2.0 * w2d * cos - u20d * w2 / r * sin)
+                u20d * (w2d * cos * 2.0 - u20d * w2 / r * sin) * eps_r
             }
         };
         (first, second)
@@ -195,35 +196,65 @@ impl Equations<'_> {
 
     /// Everything the right-hand side and the outputs share: the fundamental speed v,
     /// acceleration a (corrected if so chosen), and the first-order eccentric forcing.
-    fn common(&self, y: &[f64; N]) -> (f64, f64, f64) {
+    fn common<S: Scalar>(&self, torque: S, y: &[S; N]) -> (S, S, S) {
         let (p, d) = (self.p, self.d);
         let v = self.fundamental_speed(y);
         let (first, second) = self.eccentric(y);
-        let a = acceleration(p, d, self.torque, v) + d.m2_eff / d.total_mass * second;
+        let a = acceleration(p, d, torque, v) + second * (d.m2_eff / d.total_mass);
         (v, a, first)
     }
 
     /// Wheelset acceleration x2'' to first order (module docs).
-    pub fn wheelset_acceleration(&self, y: &[f64; N]) -> f64 {
+    pub fn wheelset_acceleration<S: Scalar>(&self, torque: S, y: &[S; N]) -> S {
         let (p, d) = (self.p, self.d);
-        let (v, a, eccentric) = self.common(y);
+        let (v, a, eccentric) = self.common(torque, y);
         let x = y[U0] + y[W];
         let xd = y[U0D] + y[WD];
-        self.omega_ratio_sq() * a - d.kappa2 * xd - d.omega2_sq * x
-            + d.delta / p.r * (d.omega2_sq / d.omega1_sq) * v * v.abs()
+        a * self.omega_ratio_sq() - xd * d.kappa2 - x * d.omega2_sq
+            + v * v.abs() * (d.delta / p.r * (d.omega2_sq / d.omega1_sq))
             + eccentric
+    }
+
+    /// The outputs x = u0 + w, x1 = u10 + w1, x2 = x1 + x, their rates, and
+    /// F = M/R − Θ x2''/R² with x2'' to first order.
+    pub fn outputs<S: Scalar>(&self, torque: S, y: &[S; N]) -> Outputs<S> {
+        let p = self.p;
+        let x = y[U0] + y[W];
+        let x_dot = y[U0D] + y[WD];
+        let x1 = y[U10] + y[W1];
+        let v1 = y[U10D] + y[W1D];
+        let a2 = self.wheelset_acceleration(torque, y);
+        Outputs {
+            x,
+            x_dot,
+            f: contact_force(p, torque, a2),
+            x1,
+            v1,
+            x2: x1 + x,
+            v2: v1 + x_dot,
+            wheel_speed: (v1 + x_dot) / p.r,
+        }
     }
 }
 
+/// The augmented perturbation system over a communication step.
+pub struct Equations<'a> {
+    /// The formulas.
+    pub series: Series<'a>,
+    /// Driving torque over the step.
+    pub torque: Torque,
+}
+
 impl OdeSystem<N> for Equations<'_> {
-    fn rhs(&self, _t: f64, y: &[f64; N], dy: &mut [f64; N]) {
-        let (p, d) = (self.p, self.d);
-        let (v, a, eccentric) = self.common(y);
+    fn rhs(&self, t: f64, y: &[f64; N], dy: &mut [f64; N]) {
+        let sr = &self.series;
+        let (p, d) = (sr.p, sr.d);
+        let (v, a, eccentric) = sr.common(self.torque.at(t), y);
         let u10d = y[U10D];
         let drag_bogie = d.delta / p.r * u10d * u10d.abs();
         let drag_wheel = d.delta / p.r * (d.omega2_sq / d.omega1_sq) * v * v.abs();
         dy[U0] = y[U0D];
-        dy[U0D] = self.omega_ratio_sq() * a - d.kappa * y[U0D] - d.omega_sq * y[U0];
+        dy[U0D] = sr.omega_ratio_sq() * a - d.kappa * y[U0D] - d.omega_sq * y[U0];
         dy[U10] = u10d;
         dy[U10D] = d.kappa1 * y[U0D] + d.omega1_sq * y[U0];
         dy[W] = y[WD];
@@ -274,55 +305,67 @@ impl PerturbationSolver {
         }
     }
 
-    fn equations<'a>(&self, p: &'a Params, d: &'a Derived, torque: f64) -> Equations<'a> {
-        Equations {
+    fn series<'a>(&self, p: &'a Params, d: &'a Derived) -> Series<'a> {
+        Series {
             p,
             d,
-            torque,
             expansion: self.expansion,
         }
     }
 
-    /// Advances from t to t_end at constant torque.
+    /// Advances from t to t_end.
     pub fn advance(
         &mut self,
         p: &Params,
         d: &Derived,
-        torque: f64,
+        torque: impl Into<Torque>,
         rtol: f64,
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
-        let eq = self.equations(p, d, torque);
+        let eq = Equations {
+            series: self.series(p, d),
+            torque: torque.into(),
+        };
         self.integrator
             .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
     }
 
-    /// The outputs x = u0 + w, x1 = u10 + w1, x2 = x1 + x, their rates, and
-    /// F = M/R − Θ x2''/R² with x2'' to first order.
+    /// The outputs at the current state and torque ([`Series::outputs`]).
     pub fn outputs(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
-        let eq = self.equations(p, d, torque);
-        let y = &self.y;
-        let x = y[U0] + y[W];
-        let x_dot = y[U0D] + y[WD];
-        let x1 = y[U10] + y[W1];
-        let v1 = y[U10D] + y[W1D];
-        let a2 = eq.wheelset_acceleration(y);
-        Outputs {
-            x,
-            x_dot,
-            f: torque / p.r - p.theta * a2 / (p.r * p.r),
-            x1,
-            v1,
-            x2: x1 + x,
-            v2: v1 + x_dot,
-            wheel_speed: (v1 + x_dot) / p.r,
-        }
+        self.series(p, d).outputs(torque, &self.y)
+    }
+
+    /// The time derivatives of the outputs at the current state, for the torque value
+    /// and rate `torque`.
+    pub fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
+        let mut dy = [0.0; N];
+        let eq = Equations {
+            series: self.series(p, d),
+            torque,
+        };
+        eq.rhs(torque.t0, &self.y, &mut dy);
+        let m = Dual::new(torque.value, torque.rate);
+        eq.series.outputs(m, &moving(&self.y, &dy)).derivatives()
+    }
+
+    /// The partial derivatives of the outputs by the torque M.
+    pub fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
+        self.series(p, d)
+            .outputs(Dual::new(torque, 1.0), &held(&self.y))
+            .derivatives()
     }
 
     /// Fundamental-motion speed v [m/s].
     pub fn fundamental_speed(&self, p: &Params, d: &Derived) -> f64 {
-        self.equations(p, d, 0.0).fundamental_speed(&self.y)
+        self.series(p, d).fundamental_speed(&self.y)
+    }
+
+    /// Fundamental-motion speed v and acceleration v' [m/s, m/s²] at torque M.
+    pub fn fundamental_motion(&self, p: &Params, d: &Derived, torque: f64) -> (f64, f64) {
+        let sr = self.series(p, d);
+        let (v, a, _) = sr.common(torque, &self.y);
+        (v, a)
     }
 
     /// Work counters.

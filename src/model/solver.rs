@@ -1,8 +1,10 @@
 //! The user's choice of solution: one type over the four solvers, so that the FMU
 //! binding dispatches once and every solver offers the same operations.
 
+use super::dual::Dual;
 use super::exact::{ExactSolver, Outputs};
-use super::params::{Derived, Initial, Params};
+use super::fundamental::acceleration;
+use super::params::{Derived, Initial, Params, Torque};
 use super::perturbation::{self, Expansion, PerturbationSolver};
 use super::rk::{IntegrationError, Stats};
 use super::steady::{self, SteadySolver};
@@ -93,11 +95,12 @@ impl Solver {
         &mut self,
         p: &Params,
         d: &Derived,
-        torque: f64,
+        torque: impl Into<Torque>,
         rtol: f64,
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
+        let torque = torque.into();
         match self {
             Solver::Exact(s) => s.advance(p, d, torque, rtol, t, t_end),
             Solver::Perturbation(s) => s.advance(p, d, torque, rtol, t, t_end),
@@ -105,18 +108,63 @@ impl Solver {
         }
     }
 
-    /// Every output at the current state and torque.
-    pub fn outputs(&self, p: &Params, d: &Derived, torque: f64) -> AllOutputs {
+    /// Every output at the current state, for the torque value (and rate) `torque` at
+    /// this instant.
+    pub fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> AllOutputs {
+        let torque = torque.into();
+        let m = torque.value;
         let (motion, v_fund) = match self {
-            Solver::Exact(s) => (s.outputs(p, d, torque), s.fundamental_speed()),
-            Solver::Perturbation(s) => (s.outputs(p, d, torque), s.fundamental_speed(p, d)),
+            Solver::Exact(s) => (s.outputs(p, d, m), s.fundamental_speed()),
+            Solver::Perturbation(s) => (s.outputs(p, d, m), s.fundamental_speed(p, d)),
             Solver::SteadyState(s) => (s.outputs(p, d, torque), s.motion.speed()),
         };
         AllOutputs {
             motion,
             v_fund,
-            x_amplitude: steady::x_amplitude(p, v_fund),
-            f_amplitude: steady::f_amplitude(p, v_fund),
+            x_amplitude: steady::x_amplitude_at(p, d, v_fund),
+            f_amplitude: steady::f_amplitude_at(p, d, v_fund),
+        }
+    }
+
+    /// The time derivatives of every output at the current state, for the torque value
+    /// and rate `torque` at this instant: exact, by forward-mode differentiation of the
+    /// output formulas along the motion.
+    pub fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> AllOutputs {
+        let m = torque.value;
+        let (motion, v_fund, a_fund) = match self {
+            Solver::Exact(s) => {
+                let v = s.fundamental_speed();
+                (s.output_rates(p, d, torque), v, acceleration(p, d, m, v))
+            }
+            Solver::Perturbation(s) => {
+                let (v, a) = s.fundamental_motion(p, d, m);
+                (s.output_rates(p, d, torque), v, a)
+            }
+            Solver::SteadyState(s) => {
+                let v = s.motion.speed();
+                (s.output_rates(p, d, torque), v, acceleration(p, d, m, v))
+            }
+        };
+        let v = Dual::new(v_fund, a_fund);
+        AllOutputs {
+            motion,
+            v_fund: a_fund,
+            x_amplitude: steady::x_amplitude_at(p, d, v).du,
+            f_amplitude: steady::f_amplitude_at(p, d, v).du,
+        }
+    }
+
+    /// The partial derivatives of every output by the torque M at the current state
+    /// (the resonance outputs follow the fundamental speed, a state: zero).
+    pub fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: Torque) -> AllOutputs {
+        let motion = match self {
+            Solver::Exact(s) => s.torque_sensitivities(p, d, torque.value),
+            Solver::Perturbation(s) => s.torque_sensitivities(p, d, torque.value),
+            Solver::SteadyState(s) => s.torque_sensitivities(p, d, torque),
+        };
+        AllOutputs {
+            motion,
+            ..Default::default()
         }
     }
 

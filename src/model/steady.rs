@@ -87,24 +87,25 @@
 //! the dynamic response lags and (17) gives the right amplitude curve but not the
 //! right time signal (physics.md §5). A torque step makes x̄ (and so x) jump.
 
-use super::exact::Outputs;
+use super::dual::{Dual, Scalar};
+use super::exact::{contact_force, Outputs};
 use super::fundamental::{acceleration, jerk, FundamentalMotion};
-use super::params::{Derived, Initial, Params};
+use super::params::{Derived, Initial, Params, Torque};
 use super::rk::{IntegrationError, Stats};
 
 /// D = √((R²ω² − v²)² + (Rκv)²) and its two terms X = R²ω² − v², Y = Rκv.
-fn denominator(r: f64, d: &Derived, v: f64) -> (f64, f64, f64) {
-    let x = r * r * d.omega_sq - v * v;
-    let y = r * d.kappa * v;
+fn denominator<S: Scalar>(r: f64, d: &Derived, v: S) -> (S, S, S) {
+    let x = -(v * v) + r * r * d.omega_sq;
+    let y = v * (r * d.kappa);
     (x.hypot(y), x, y)
 }
 
-fn amplitude_with(r: f64, d: &Derived, v: f64) -> f64 {
+fn amplitude_with<S: Scalar>(r: f64, d: &Derived, v: S) -> S {
     let (den, _, _) = denominator(r, d, v);
-    d.epsilon * r * v * v / den
+    v * v * (d.epsilon * r) / den
 }
 
-fn phase_with(r: f64, d: &Derived, v: f64) -> f64 {
+fn phase_with<S: Scalar>(r: f64, d: &Derived, v: S) -> S {
     let (_, x, y) = denominator(r, d, v);
     y.atan2(x)
 }
@@ -113,6 +114,11 @@ fn phase_with(r: f64, d: &Derived, v: f64) -> f64 {
 /// \[m\]. Infinite only for κ = 0 at v = Rω (refused by [`check`]).
 pub fn x_amplitude(p: &Params, v: f64) -> f64 {
     amplitude_with(p.r, &p.derived(), v)
+}
+
+/// [`x_amplitude`] generic over [`Scalar`], with the derived quantities given.
+pub fn x_amplitude_at<S: Scalar>(p: &Params, d: &Derived, v: S) -> S {
+    amplitude_with(p.r, d, v)
 }
 
 /// Phase lag φ(v) = atan2(Rκv, R²ω² − v²) of the harmonic in (17) \[rad\]: in (0, π)
@@ -127,10 +133,10 @@ pub fn x_amplitude_derivative(p: &Params, v: f64) -> f64 {
     amplitude_derivative_with(p.r, &p.derived(), v)
 }
 
-fn amplitude_derivative_with(r: f64, d: &Derived, v: f64) -> f64 {
+fn amplitude_derivative_with<S: Scalar>(r: f64, d: &Derived, v: S) -> S {
     let (den, x, _) = denominator(r, d, v);
-    let dd2 = -2.0 * v * x + r * r * d.kappa * d.kappa * v; // D·D' = (dD²/dv)/2
-    d.epsilon * r * (2.0 * v * den * den - v * v * dd2) / (den * den * den)
+    let dd2 = v * x * -2.0 + v * (r * r * d.kappa * d.kappa); // D·D' = (dD²/dv)/2
+    (v * den * den * 2.0 - v * v * dd2) * (d.epsilon * r) / (den * den * den)
 }
 
 /// dφ/dv = Rκ(R²ω² + v²)/D² [s/m].
@@ -138,23 +144,24 @@ pub fn phase_derivative(p: &Params, v: f64) -> f64 {
     phase_derivative_with(p.r, &p.derived(), v)
 }
 
-fn phase_derivative_with(r: f64, d: &Derived, v: f64) -> f64 {
+fn phase_derivative_with<S: Scalar>(r: f64, d: &Derived, v: S) -> S {
     let (den, _, _) = denominator(r, d, v);
-    r * d.kappa * (r * r * d.omega_sq + v * v) / (den * den)
+    (v * v + r * r * d.omega_sq) * (r * d.kappa) / (den * den)
 }
 
-fn f_amplitude_with(p: &Params, d: &Derived, v: f64) -> f64 {
+/// [`f_amplitude`] generic over [`Scalar`], with the derived quantities given.
+pub fn f_amplitude_at<S: Scalar>(p: &Params, d: &Derived, v: S) -> S {
     let r = p.r;
     let (den, _, _) = denominator(r, d, v);
-    let num = (r * r * d.omega1_sq - v * v).hypot(r * d.kappa1 * v);
-    p.theta * d.epsilon * v * v * num / (r * r * r * den)
+    let num = (-(v * v) + r * r * d.omega1_sq).hypot(v * (r * d.kappa1));
+    v * v * num * (p.theta * d.epsilon / (r * r * r)) / den
 }
 
 /// Amplitude of the contact-force oscillation that goes with (17) \[N\]:
 /// |F_h| = Θ ε v² √((R²ω1² − v²)² + (Rκ1v)²) / (R³ √((R²ω² − v²)² + (Rκv)²))
 /// (derivation in the module docs; it includes the eccentric force's own share of x2'').
 pub fn f_amplitude(p: &Params, v: f64) -> f64 {
-    f_amplitude_with(p, &p.derived(), v)
+    f_amplitude_at(p, &p.derived(), v)
 }
 
 /// Speed at which the (17) amplitude peaks, v* = Rω/√(1 − 2ζ²), ζ = κ/(2ω)
@@ -170,8 +177,8 @@ fn peak_speed_with(r: f64, d: &Derived) -> Option<f64> {
 }
 
 /// Quasi-static offset x̄ = a/ω1² + δ v|v|/(R ω1²) = (m1 a + c v|v|)/s \[m\].
-pub fn mean_offset(p: &Params, d: &Derived, a: f64, v: f64) -> f64 {
-    a / d.omega1_sq + d.delta * v * v.abs() / (p.r * d.omega1_sq)
+pub fn mean_offset<S: Scalar>(p: &Params, d: &Derived, a: S, v: S) -> S {
+    a / d.omega1_sq + v * v.abs() * (d.delta / (p.r * d.omega1_sq))
 }
 
 /// Refuses parameter sets where (17) is infinite: besides [`Params::validate`], the
@@ -190,18 +197,26 @@ pub fn check(p: &Params) -> Result<(), String> {
     }
 }
 
-/// The steady-state outputs at fundamental speed `v`, centre-of-mass position `s` and
-/// torque `torque` (module docs). Pure function of its arguments; no allocation.
-pub fn evaluate(p: &Params, d: &Derived, torque: f64, v: f64, s: f64) -> Outputs {
+/// The steady-state outputs at fundamental speed `v`, centre-of-mass position `s`,
+/// torque `torque` changing at `torque_rate` (module docs). Pure function of its
+/// arguments, generic over [`Scalar`] for exact derivatives; no allocation.
+pub fn evaluate<S: Scalar>(
+    p: &Params,
+    d: &Derived,
+    torque: S,
+    torque_rate: S,
+    v: S,
+    s: S,
+) -> Outputs<S> {
     let r = p.r;
     let mu1 = p.m1 / d.total_mass;
     let mu2 = d.m2_eff / d.total_mass;
     let a = acceleration(p, d, torque, v);
-    let a_dot = jerk(p, d, torque, v);
+    let a_dot = jerk(p, d, torque, torque_rate, v);
     let xbar = mean_offset(p, d, a, v);
-    let xbar_dot = a_dot / d.omega1_sq + 2.0 * d.delta * v.abs() * a / (r * d.omega1_sq);
-    let theta = (s + mu1 * xbar) / r;
-    let theta_dot = (v + mu1 * xbar_dot) / r;
+    let xbar_dot = a_dot / d.omega1_sq + v.abs() * a * (2.0 * d.delta / (r * d.omega1_sq));
+    let theta = (s + xbar * mu1) / r;
+    let theta_dot = (v + xbar_dot * mu1) / r;
     let amp = amplitude_with(r, d, v);
     let amp_v = amplitude_derivative_with(r, d, v);
     let phi = phase_with(r, d, v);
@@ -210,19 +225,19 @@ pub fn evaluate(p: &Params, d: &Derived, torque: f64, v: f64, s: f64) -> Outputs
     let x = xbar + amp * cos_psi;
     let x_dot = xbar_dot + amp_v * a * cos_psi - amp * sin_psi * (theta_dot - phi_v * a);
     let (sin_t, cos_t) = theta.sin_cos();
-    let com = s - mu2 * d.epsilon * r * cos_t;
-    let com_dot = v + mu2 * d.epsilon * r * theta_dot * sin_t;
-    let x1 = com - mu2 * x;
-    let x2 = com + mu1 * x;
-    let v1 = com_dot - mu2 * x_dot;
-    let v2 = com_dot + mu1 * x_dot;
+    let com = s - cos_t * (mu2 * d.epsilon * r);
+    let com_dot = v + theta_dot * sin_t * (mu2 * d.epsilon * r);
+    let x1 = com - x * mu2;
+    let x2 = com + x * mu1;
+    let v1 = com_dot - x_dot * mu2;
+    let v2 = com_dot + x_dot * mu1;
     // Equation (2) with F eliminated, at the steady state.
-    let eccentric = p.m2 * p.e / (r * r) * v2 * v2 * (x2 / r).cos();
-    let a2 = (-p.s * x - p.k * x_dot + eccentric + torque / r) / d.m2_eff;
+    let eccentric = v2 * v2 * (x2 / r).cos() * (p.m2 * p.e / (r * r));
+    let a2 = (-(x * p.s) - x_dot * p.k + eccentric + torque / r) / d.m2_eff;
     Outputs {
         x,
         x_dot,
-        f: torque / r - p.theta * a2 / (r * r),
+        f: contact_force(p, torque, a2),
         x1,
         v1,
         x2,
@@ -250,12 +265,12 @@ impl SteadySolver {
         }
     }
 
-    /// Advances the fundamental motion from t to t_end at constant torque.
+    /// Advances the fundamental motion from t to t_end.
     pub fn advance(
         &mut self,
         p: &Params,
         d: &Derived,
-        torque: f64,
+        torque: impl Into<Torque>,
         rtol: f64,
         t: &mut f64,
         t_end: f64,
@@ -263,9 +278,42 @@ impl SteadySolver {
         self.motion.advance(p, d, torque, rtol, t, t_end)
     }
 
-    /// The outputs at the current state and torque ([`evaluate`]).
-    pub fn outputs(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
-        evaluate(p, d, torque, self.motion.speed(), self.motion.position())
+    /// The outputs at the current state and torque ([`evaluate`]); the torque's rate
+    /// enters through the jerk in the rates.
+    pub fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> Outputs {
+        let m = torque.into();
+        let [v, s] = self.motion.y;
+        evaluate(p, d, m.value, m.rate, v, s)
+    }
+
+    /// The time derivatives of the outputs along the motion (v' = a, s' = v, M' = rate;
+    /// the torque's second derivative is zero).
+    pub fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
+        let [v, s] = self.motion.y;
+        let a = acceleration(p, d, torque.value, v);
+        evaluate(
+            p,
+            d,
+            Dual::new(torque.value, torque.rate),
+            Dual::cst(torque.rate),
+            Dual::new(v, a),
+            Dual::new(s, v),
+        )
+        .derivatives()
+    }
+
+    /// The partial derivatives of the outputs by the torque M (its rate held).
+    pub fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
+        let [v, s] = self.motion.y;
+        evaluate(
+            p,
+            d,
+            Dual::new(torque.value, 1.0),
+            Dual::cst(torque.rate),
+            Dual::cst(v),
+            Dual::cst(s),
+        )
+        .derivatives()
     }
 
     /// Work counters.
@@ -427,7 +475,7 @@ mod tests {
         let samples: Vec<(f64, Outputs)> = (0..n)
             .map(|i| {
                 let s = 2.0 * std::f64::consts::PI * p.r * i as f64 / n as f64;
-                (i as f64, evaluate(p, &d, torque, v, s))
+                (i as f64, evaluate(p, &d, torque, 0.0, v, s))
             })
             .collect();
         harmonics(&samples, p.r, false)
