@@ -412,7 +412,7 @@ class SolverAccuracy:
                 f"(t = {self.max_error_time:5.1f} s), peak amplitude {rel * 100:+.2f} %")
 
 
-def run_solvers(fmu_dir: Path, md, dt: float, period: float, exact: SolverRun,
+def run_solvers(fmu_dir: Path, md, dt: float, period: float,
                 notes: list[str]) -> list[SolverRun]:
     """The default experiment under every approximate solver the FMU offers.
 
@@ -460,8 +460,7 @@ def resonance_time(exact: SolverRun, v_res: float) -> float:
     return float(t[above[0]]) if above.size else float("nan")
 
 
-def plot_passage(path: Path, runs: list[SolverRun], v_res: float, t_res: float,
-                 notes: list[str]) -> None:
+def plot_passage(path: Path, runs: list[SolverRun], v_res: float, t_res: float) -> None:
     """The paper's Fig. 2 (exact) and Fig. 3 (perturbation): x(t), speed on a second axis.
 
     One panel per solver, in the Solver enumeration's order; the paper shows the first
@@ -859,7 +858,7 @@ def main(argv: list[str] | None = None) -> Summary:
         summary, envelope = summarize(result, dt)
         period = 2.0 * math.pi / summary.omega
         exact = SolverRun("exact", result, envelope.slow_mean, envelope.amplitude)
-        others = run_solvers(fmu_dir, md, dt, period, exact, notes)
+        others = run_solvers(fmu_dir, md, dt, period, notes)
 
         model = ModelConstants(start_values(md))
         v_max = max(1.5 * summary.v_res, float(np.max(result["v1"])))
@@ -875,7 +874,7 @@ def main(argv: list[str] | None = None) -> Summary:
     plot(png_path, result, summary, envelope)
     runs = [exact] + others
     t_res = resonance_time(exact, summary.v_res)
-    plot_passage(out / PASSAGE_PNG, runs, summary.v_res, t_res, notes)
+    plot_passage(out / PASSAGE_PNG, runs, summary.v_res, t_res)
     plot_zoom(out / ZOOM_PNG, runs, summary.peak_time)
     plot_resonance_curve(out / CURVE_PNG, model, points, exact, dt, period, summary.v_res, v_max)
     pictures = [PASSAGE_PNG, ZOOM_PNG, CURVE_PNG]
