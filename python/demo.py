@@ -88,6 +88,8 @@ CONSTANT_SPEED_FRACTIONS = [0.3, 0.5, 0.7, 0.8, 0.9, 0.95, 1.0, 1.03, 1.06, 1.1,
 SETTLE_TIME, FIT_WINDOW = 14.0, 4.0
 #: Crests of the accelerating run before this time belong to the start transient [s].
 START_TRANSIENT = 5.0
+#: Sliding window of the amplitude fit in the error plot [s].
+AMPLITUDE_WINDOW = 2.0
 #: Output interval of the constant-speed runs [s].
 CONSTANT_SPEED_DT = 0.002
 
@@ -338,6 +340,19 @@ def write_csv(path: Path, result: np.ndarray, columns: list[str]) -> None:
     np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
 
 
+def smooth_amplitude(x: np.ndarray, slow_mean: np.ndarray, dt: float, period: float) -> np.ndarray:
+    """Amplitude of the oscillation of x from its analytic signal (Hilbert transform),
+    averaged over one period, for drawing the envelope: unlike the max/min envelope it
+    does not jitter with where the samples fall on the crests. The slow mean is averaged
+    over three more periods first: a one-period moving average leaves a ripple when the
+    period is not a whole number of samples. (The transform is not local, so differences
+    between two such amplitudes are not compared: see :func:`harmonic_amplitude`.)"""
+    n = max(1, int(round(period / dt)))
+    mean = uniform_filter1d(slow_mean, size=3 * n, mode="nearest")
+    amplitude = np.abs(hilbert(np.asarray(x, dtype=float) - mean))
+    return uniform_filter1d(amplitude, size=n, mode="nearest")
+
+
 def plot(path: Path, result: np.ndarray, summary: Summary, envelope: Envelope) -> None:
     """Plot x (mm) and F (kN) against v1 (km/h) in two stacked subplots.
 
@@ -348,14 +363,21 @@ def plot(path: Path, result: np.ndarray, summary: Summary, envelope: Envelope) -
     slow_kmh = envelope.slow_speed * MS_TO_KMH
     slow_mean, amplitude = envelope.slow_mean, envelope.amplitude
     v_res_kmh = summary.v_res * MS_TO_KMH
+    # The drawn envelope: the analytic-signal amplitude against a speed smoothed over a
+    # few periods, so that the line neither jitters with the sampling nor doubles back.
+    dt, period = float(result["time"][1] - result["time"][0]), 2.0 * math.pi / summary.omega
+    n3 = 3 * max(1, int(round(period / dt)))
+    mean_line = uniform_filter1d(slow_mean, size=n3, mode="nearest")
+    smooth = smooth_amplitude(result["x"], mean_line, dt, period)
+    line_kmh = uniform_filter1d(slow_kmh, size=n3, mode="nearest")
 
     fig, (ax_x, ax_f) = plt.subplots(2, 1, sharex=True, figsize=(10, 7.5), constrained_layout=True)
     fig.suptitle("WheelsetBogie: run-up through the resonance (default experiment)")
 
     ax_x.plot(speed_kmh, result["x"] * 1e3, lw=0.6, color="tab:blue", label="x = x2 - x1")
-    ax_x.plot(slow_kmh, (slow_mean + amplitude) * 1e3, lw=1.0, ls="--", color="tab:orange",
+    ax_x.plot(line_kmh, (mean_line + smooth) * 1e3, lw=1.2, color="tab:orange",
               label="envelope: slow mean ± amplitude")
-    ax_x.plot(slow_kmh, (slow_mean - amplitude) * 1e3, lw=1.0, ls="--", color="tab:orange")
+    ax_x.plot(line_kmh, (mean_line - smooth) * 1e3, lw=1.2, color="tab:orange")
     i_peak = int(np.argmax(amplitude))
     ax_x.plot(slow_kmh[i_peak], (slow_mean[i_peak] + amplitude[i_peak]) * 1e3, "o",
               color="tab:red",
@@ -516,47 +538,74 @@ def plot_zoom(path: Path, runs: list[SolverRun], t_peak: float, half_width: floa
     plt.close(fig)
 
 
-def smooth_amplitude(x: np.ndarray, slow_mean: np.ndarray, dt: float, period: float) -> np.ndarray:
-    """Amplitude of the oscillation of x from its analytic signal (Hilbert transform),
-    averaged over one period: unlike the max/min envelope it does not jitter with where
-    the samples fall on the crests, so two solvers' amplitudes can be compared finely."""
-    amplitude = np.abs(hilbert(np.asarray(x, dtype=float) - slow_mean))
-    return uniform_filter1d(amplitude, size=max(1, int(round(period / dt))), mode="nearest")
+def harmonic_amplitude(phase: np.ndarray, x: np.ndarray, window: int) -> np.ndarray:
+    """Amplitude of the harmonic of x at ``phase``, fitted by least squares on
+    [1, cos(phase), sin(phase)] over a centred sliding window of ``window`` samples.
+
+    Local (unlike an FFT-based envelope, a difference far away cannot leak in),
+    insensitive to the phase of the response, and exact for a steady harmonic. With the
+    wheel angle x2/R as ``phase`` it is the amplitude of the response to the
+    eccentricity, which is forced at the wheel's rotation frequency.
+    """
+    x = np.asarray(x, dtype=float)
+    c, s = np.cos(phase), np.sin(phase)
+
+    def avg(y):
+        return uniform_filter1d(y, size=window, mode="nearest")
+
+    C, S, CC, SS, CS = avg(c), avg(s), avg(c * c), avg(s * s), avg(c * s)
+    normal = np.stack([np.stack([np.ones_like(C), C, S], -1),
+                       np.stack([C, CC, CS], -1),
+                       np.stack([S, CS, SS], -1)], -2)
+    rhs = np.stack([avg(x), avg(x * c), avg(x * s)], -1)
+    coef = np.linalg.solve(normal, rhs[..., None])[..., 0]
+    return np.hypot(coef[:, 1], coef[:, 2])
 
 
 def plot_errors(path: Path, runs: list[SolverRun], exact: SolverRun, period: float, dt: float,
-                t_res: float) -> None:
+                t_res: float, radius: float) -> None:
     """Error of each approximate solver against the exact one over the run.
 
     Top: |x - x_exact|, its maximum over a sliding window of one period (the raw
     difference touches zero twice a period, which a log axis would show as noise).
-    Bottom: the error of the oscillation amplitude (from the analytic signal, see
-    :func:`smooth_amplitude`), which ignores the phase.
+    Bottom: the error of the amplitude at the wheel's rotation frequency (see
+    :func:`harmonic_amplitude`), which ignores the phase.
     """
     fig, (ax_x, ax_a) = plt.subplots(2, 1, sharex=True, figsize=(11, 8), constrained_layout=True)
     fig.suptitle("Error of the approximate solvers against the exact solver, default experiment")
     t = exact.result["time"]
     window = max(3, int(math.ceil(period / dt)) + 1)
     floor = 1e-9  # mm: below what the plot shows
-    exact_amplitude = smooth_amplitude(exact.result["x"], exact.slow_mean, dt, period)
+    # The amplitude at the wheel's rotation frequency, fitted over a sliding window
+    # (AMPLITUDE_WINDOW), from the end of the start transient on.
+    # Shown where the window lies wholly inside the record: half a window in from both ends.
+    computed = np.flatnonzero(t > START_TRANSIENT)
+    fit_window = max(3, int(round(AMPLITUDE_WINDOW / dt)))
+    half = fit_window // 2
+    inner = computed[half:-half]
+
+    def amplitude_of(run: SolverRun) -> np.ndarray:
+        r = run.result
+        a = harmonic_amplitude(r["x2"][computed] / radius, r["x"][computed], fit_window)
+        return a[half:-half]
+    exact_amplitude = amplitude_of(exact)
     for run in runs:
         err = maximum_filter1d(np.abs(run.result["x"] - exact.result["x"]), size=window)
         ax_x.semilogy(t, np.maximum(err * 1e3, floor), color=colour(run.name), lw=1.2,
                       label=f"solver {run.name}")
-        amplitude = smooth_amplitude(run.result["x"], run.slow_mean, dt, period)
-        amp_err = maximum_filter1d(np.abs(amplitude - exact_amplitude), size=3 * window)
-        ax_a.semilogy(t, np.maximum(amp_err * 1e3, floor), color=colour(run.name), lw=1.2)
+        amp_err = maximum_filter1d(np.abs(amplitude_of(run) - exact_amplitude), size=fit_window)
+        ax_a.semilogy(t[inner], np.maximum(amp_err * 1e3, floor), color=colour(run.name), lw=1.2)
     for ax in (ax_x, ax_a):
-        ax.semilogy(t, exact_amplitude * 1e3, color="0.5", lw=1.2, ls=":",
-                    label="for scale: amplitude of x (exact)" if ax is ax_x else None)
+        ax.semilogy(t[inner], exact_amplitude * 1e3, color="0.5", lw=1.2, ls=":",
+                    label="for scale: amplitude of x (exact, fitted)" if ax is ax_x else None)
         ax.axvline(t_res, color="k", ls="--", lw=0.8,
                    label=f"v1 = v_res at t = {t_res:.1f} s" if ax is ax_x else None)
         ax.grid(True, which="both", alpha=0.3)
         ax.set_ylim(1e-6, 10)
     ax_x.set_title("Error in x (maximum over one oscillation period)")
     ax_x.set_ylabel("|x - x_exact| [mm]")
-    ax_a.set_title("Error of the oscillation amplitude (insensitive to the phase; maximum over "
-                   "three periods)")
+    ax_a.set_title(f"Error of the amplitude at the wheel's rotation frequency (phase-insensitive; "
+                   f"fitted over {AMPLITUDE_WINDOW:g} s)")
     ax_a.set_ylabel("|A - A_exact| [mm]")
     ax_a.set_xlabel("time t [s]")
     fig.legend(loc="outside lower center", ncol=len(runs) + 2, fontsize="small")
@@ -764,7 +813,11 @@ CAPTIONS = {
                "the crests of the accelerating default experiment (dots), which stay below "
                "the steady-state curve while passing the resonance quickly and ring on after it.",
     ERRORS_PNG: "Error of each approximate solver against the exact one over the default "
-                "experiment: the error in x itself and the error of its oscillation amplitude.",
+                "experiment: the error in x itself (top) and the error of the amplitude of the "
+                "response at the wheel's rotation frequency, fitted on the wheel angle x2/R over "
+                "a sliding window, which ignores the phase (bottom; both are the maximum over a "
+                "period or a window). The perturbation series drifts in phase after the "
+                "resonance while its amplitude stays within a few micrometres.",
     GPE_PNG: "Allowed GPE: for each speed, the largest e that keeps the steady-state amplitude "
              "of x (blue) or of F (green) at its limit; the answer is the lowest point of both "
              "curves over the speed range.",
@@ -879,7 +932,7 @@ def main(argv: list[str] | None = None) -> Summary:
     plot_resonance_curve(out / CURVE_PNG, model, points, exact, dt, period, summary.v_res, v_max)
     pictures = [PASSAGE_PNG, ZOOM_PNG, CURVE_PNG]
     if others:
-        plot_errors(out / ERRORS_PNG, others, exact, period, dt, t_res)
+        plot_errors(out / ERRORS_PNG, others, exact, period, dt, t_res, model.p["R"])
         pictures.append(ERRORS_PNG)
     else:
         notes.append("no approximate solver: the error plot is skipped")
