@@ -520,6 +520,20 @@ fn generate(
     writeln!(w, "        Some(&VARIABLES[i])").unwrap();
     writeln!(w, "    }}").unwrap();
     for (ty, list, rust) in [("real", &reals, "f64"), ("integer", &ints, "i32")] {
+        if list.is_empty() {
+            // A model without variables of this type: no match, so no unreachable code.
+            writeln!(
+                w,
+                "    fn get_{ty}(&self, _vr: u32) -> Option<{rust}> {{ None }}"
+            )
+            .unwrap();
+            writeln!(
+                w,
+                "    fn set_{ty}(&mut self, _vr: u32, _value: {rust}) -> bool {{ false }}"
+            )
+            .unwrap();
+            continue;
+        }
         writeln!(w, "    fn get_{ty}(&self, vr: u32) -> Option<{rust}> {{").unwrap();
         writeln!(w, "        match vr {{").unwrap();
         for v in list.iter() {
