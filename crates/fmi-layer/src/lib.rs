@@ -69,6 +69,9 @@ pub trait Model: Clone + Send + 'static {
     fn validate(values: &Self::Variables) -> Result<(), String>;
     /// Relative tolerance for the solvers.
     fn set_tolerance(&mut self, tolerance: f64);
+    /// The experiment's start time (fmi2SetupExperiment), for models whose equations
+    /// depend on absolute time (a setpoint profile); called before initialization.
+    fn set_start_time(&mut self, _start_time: f64) {}
     /// Sets the initial state from the parameters and computes calculated parameters
     /// and outputs. Called in Initialization Mode whenever values changed.
     fn initialize(&mut self);
@@ -253,6 +256,7 @@ impl<M: Model> Instance<M> {
         }
         self.model
             .set_tolerance(tolerance.unwrap_or(M::DEFAULT_TOLERANCE));
+        self.model.set_start_time(start_time);
         self.time = start_time;
         self.last_successful_time = start_time;
         Ok(())
