@@ -1,0 +1,413 @@
+//! Model-independent conformance checks through the C ABI. Each takes a [`Subject`] (the
+//! FMU's functions and what a check needs to know of its interface) and panics with a
+//! message on the first violation.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use crate::{bits, Api, Fmu, ERROR, OK};
+
+/// An FMU under test, described by what the generic checks need.
+#[derive(Clone, Copy)]
+pub struct Subject {
+    /// The exported functions.
+    pub api: Api,
+    /// The GUID the FMU expects.
+    pub guid: &'static str,
+    /// Every Real input.
+    pub inputs: &'static [u32],
+    /// Every Real output.
+    pub outputs: &'static [u32],
+    /// A value reference that is neither (a parameter), for the refusal checks.
+    pub parameter: u32,
+    /// The (output, input) pairs that ModelStructure declares; every other pair's
+    /// partial derivative must be exactly zero.
+    pub dependencies: &'static [(u32, u32)],
+    /// Communication step of the runs.
+    pub h: f64,
+    /// Input values (one per input) that make a run non-trivial; set after start.
+    pub excitation: &'static [f64],
+    /// Input rates (one per input) for the input-derivative checks.
+    pub rates: &'static [f64],
+}
+
+impl Subject {
+    /// A new instance.
+    pub fn fmu(&self) -> Fmu {
+        Fmu::new(self.api, self.guid)
+    }
+
+    /// A started instance with the excitation applied and `k0` steps done.
+    pub fn started(&self, k0: usize) -> Fmu {
+        let f = self.fmu();
+        f.start();
+        self.excite(&f);
+        f.run(0, self.h, k0, self.outputs);
+        f
+    }
+
+    fn excite(&self, f: &Fmu) {
+        assert_eq!(
+            f.set(self.inputs, self.excitation),
+            OK,
+            "{}",
+            f.last_message()
+        );
+    }
+
+    fn run(&self, f: &Fmu, k0: usize, n: usize) -> Vec<Vec<f64>> {
+        f.run(k0, self.h, n, self.outputs)
+    }
+}
+
+/// A foreign GUID is refused at instantiation; the right one is accepted.
+pub fn instantiation(s: &Subject) {
+    assert!(Fmu::try_new(s.api, "x", "{00000000-0000-0000-0000-000000000000}").is_none());
+    assert!(Fmu::try_new(s.api, "a name with spaces/and a path", s.guid).is_some());
+}
+
+/// The state machine: calls out of order are refused and leave the instance usable;
+/// terminate twice is accepted; reset returns to Instantiated.
+pub fn state_machine(s: &Subject) {
+    let f = s.fmu();
+    assert_eq!(f.step(0.0, s.h), ERROR, "fmi2DoStep before initialization");
+    assert_eq!(f.exit_init(), ERROR, "exit before enter");
+    f.start();
+    assert_eq!(f.enter_init(), ERROR, "enter initialization twice");
+    assert_eq!(f.step(0.0, s.h), OK, "{}", f.last_message());
+    assert_eq!(f.step(s.h, s.h), OK, "{}", f.last_message());
+    assert_eq!(f.last_successful_time(), 2.0 * s.h);
+    assert_eq!(f.terminate(), OK);
+    assert_eq!(f.terminate(), OK, "fmi2Terminate twice");
+    assert_eq!(
+        f.step(2.0 * s.h, s.h),
+        ERROR,
+        "fmi2DoStep after fmi2Terminate"
+    );
+    assert_eq!(f.reset(), OK);
+    assert_eq!(
+        f.step(0.0, s.h),
+        ERROR,
+        "fmi2DoStep after fmi2Reset, before initialization"
+    );
+    f.start();
+    assert_eq!(f.step(0.0, s.h), OK, "{}", f.last_message());
+}
+
+/// Every refused call returns fmi2Error, logs why, and changes nothing: a run with the
+/// refused calls interleaved equals a run without them bit for bit.
+pub fn refused_calls_change_nothing(s: &Subject) {
+    let n = 50;
+    let a = s.started(0);
+    let clean = s.run(&a, 0, n);
+
+    let f = s.started(0);
+    let (i0, o0) = (s.inputs[0], s.outputs[0]);
+    let mut refusals = 0;
+    let mut refused = |what: &str, status| {
+        assert_eq!(status, ERROR, "{what} was not refused");
+        assert!(
+            !f.last_message().is_empty(),
+            "{what}: refused without a log message"
+        );
+        refusals += 1;
+    };
+    let out = (0..n)
+        .map(|k| {
+            let t = k as f64 * s.h;
+            refused("a NaN input", f.set(&[i0, i0], &[1.0, f64::NAN]));
+            refused("an infinite input", f.set(&[i0], &[f64::INFINITY]));
+            refused(
+                "an unknown value reference",
+                f.set(&[i0, 999_999], &[1.0, 1.0]),
+            );
+            refused("setting an output", f.set(&[i0, o0], &[1.0, 1.0]));
+            refused(
+                "a fixed parameter after initialization",
+                f.set(&[s.parameter], &[1.0]),
+            );
+            refused(
+                "input derivative of order 2 after a valid one",
+                f.set_input_derivatives(&[i0, i0], &[1, 2], &[1.0, 1.0]),
+            );
+            refused(
+                "input derivative of order 0",
+                f.set_input_derivatives(&[i0], &[0], &[1.0]),
+            );
+            refused(
+                "input derivative of an output",
+                f.set_input_derivatives(&[i0, o0], &[1, 1], &[1.0, 1.0]),
+            );
+            refused(
+                "a NaN input derivative",
+                f.set_input_derivatives(&[i0], &[1], &[f64::NAN]),
+            );
+            refused(
+                "output derivative of order 2",
+                f.try_output_derivatives(&[o0], &[2]).0,
+            );
+            refused(
+                "output derivative of an input",
+                f.try_output_derivatives(&[i0], &[1]).0,
+            );
+            refused(
+                "directional derivative by an output",
+                f.try_directional_derivative(&[o0], &[o0], &[1.0]).0,
+            );
+            refused("a step from the wrong time", f.step(t + 10.0 * s.h, s.h));
+            refused("a zero step", f.step(t, 0.0));
+            refused("a negative step", f.step(t, -s.h));
+            assert_eq!(f.step(t, s.h), OK, "{}", f.last_message());
+            f.get(s.outputs)
+        })
+        .collect::<Vec<_>>();
+    assert!(refusals > 0);
+    assert_eq!(bits(&clean), bits(&out), "a refused call changed the run");
+}
+
+/// An FMU state restores the run bit for bit, in the same instance and, serialized, in
+/// another; input rates set before the state was taken are part of it; damaged bytes
+/// are refused and change nothing.
+pub fn fmu_state_round_trip(s: &Subject) {
+    let (k0, n) = (40, 60);
+    let f = s.started(k0);
+    assert_eq!(
+        f.set_input_derivatives(s.inputs, &vec![1; s.inputs.len()], s.rates),
+        OK
+    );
+    let state = f.get_state();
+    let a = s.run(&f, k0, n);
+    assert_eq!(f.set_state(state), OK);
+    let b = s.run(&f, k0, n);
+    assert_eq!(
+        bits(&a),
+        bits(&b),
+        "fmi2SetFMUstate did not restore the run"
+    );
+
+    let bytes = f.serialize(state);
+    let g = s.fmu();
+    let restored = g.deserialize(&bytes).expect("fmi2DeSerializeFMUstate");
+    assert_eq!(g.set_state(restored), OK);
+    let c = s.run(&g, k0, n);
+    assert_eq!(
+        bits(&a),
+        bits(&c),
+        "the serialized state did not restore the run"
+    );
+
+    // Damaged bytes: truncated, one bit flipped anywhere, trailing garbage.
+    assert!(
+        g.deserialize(&bytes[..bytes.len() - 1]).is_err(),
+        "truncated"
+    );
+    for i in (0..bytes.len()).step_by(7) {
+        let mut bad = bytes.clone();
+        bad[i] ^= 0x10;
+        assert!(
+            g.deserialize(&bad).is_err(),
+            "bit flipped at byte {i} accepted"
+        );
+    }
+    let mut long = bytes.clone();
+    long.push(0);
+    assert!(g.deserialize(&long).is_err(), "trailing byte accepted");
+    // g is untouched by the refusals: it stands where its run ended.
+    assert_eq!(g.get(s.outputs), c.last().unwrap().clone());
+    f.free_state(state);
+    g.free_state(restored);
+}
+
+/// fmi2Reset gives start values back: a run after it equals one on a fresh instance.
+pub fn reset_reproduces_a_fresh_run(s: &Subject) {
+    let n = 80;
+    let fresh = s.started(0);
+    let want = s.run(&fresh, 0, n);
+    let f = s.started(n / 2);
+    assert_eq!(
+        f.set_input_derivatives(s.inputs, &vec![1; s.inputs.len()], s.rates),
+        OK
+    );
+    assert_eq!(f.reset(), OK);
+    f.start();
+    s.excite(&f);
+    assert_eq!(
+        bits(&want),
+        bits(&s.run(&f, 0, n)),
+        "fmi2Reset left something behind"
+    );
+}
+
+/// Instances are independent: runs on several threads at once equal one alone.
+pub fn instances_are_independent_across_threads(s: &Subject) {
+    let n = 100;
+    let alone = s.run(&s.started(0), 0, n);
+    let runs: Vec<_> = (0..4)
+        .map(|_| {
+            let s = *s;
+            std::thread::spawn(move || {
+                let f = s.started(0);
+                bits(&f.run(0, s.h, n, s.outputs))
+            })
+        })
+        .collect();
+    for r in runs {
+        assert_eq!(r.join().unwrap(), bits(&alone));
+    }
+}
+
+/// Richardson-extrapolated forward difference of the outputs over a short step from the
+/// current state (restored afterwards), with the input rates `rates` in effect.
+fn output_rates_by_steps(s: &Subject, f: &Fmu, t: f64, rates: &[f64], dt: f64) -> Vec<f64> {
+    let state = f.get_state();
+    let y0 = f.get(s.outputs);
+    let after = |d: f64| {
+        assert_eq!(f.set_state(state), OK);
+        assert_eq!(
+            f.set_input_derivatives(s.inputs, &vec![1; s.inputs.len()], rates),
+            OK
+        );
+        assert_eq!(f.step(t, d), OK, "{}", f.last_message());
+        f.get(s.outputs)
+    };
+    let (y1, y2) = (after(dt), after(dt / 2.0));
+    assert_eq!(f.set_state(state), OK);
+    f.free_state(state);
+    (0..y0.len())
+        .map(|j| 2.0 * (y2[j] - y0[j]) / (dt / 2.0) - (y1[j] - y0[j]) / dt)
+        .collect()
+}
+
+/// fmi2GetRealOutputDerivatives against differences of the outputs over short steps,
+/// with the inputs held and with the subject's input rates; within `rel` of the
+/// derivative's magnitude plus `abs`.
+pub fn output_derivatives_match_finite_differences(
+    s: &Subject,
+    k0: usize,
+    dt: f64,
+    rel: f64,
+    abs: f64,
+) {
+    let f = s.fmu();
+    assert_eq!(f.setup(Some(1e-12)), OK);
+    assert_eq!(f.enter_init(), OK);
+    assert_eq!(f.exit_init(), OK);
+    s.excite(&f);
+    f.run(0, s.h, k0, s.outputs);
+    let t = k0 as f64 * s.h;
+    let zeros = vec![0.0; s.inputs.len()];
+    for rates in [&zeros[..], s.rates] {
+        assert_eq!(
+            f.set_input_derivatives(s.inputs, &vec![1; s.inputs.len()], rates),
+            OK
+        );
+        let analytic = f.output_derivatives(s.outputs);
+        let numeric = output_rates_by_steps(s, &f, t, rates, dt);
+        for (j, (&a, &n)) in analytic.iter().zip(&numeric).enumerate() {
+            assert!(
+                (a - n).abs() <= rel * a.abs() + abs,
+                "output {} at t = {t}, input rates {rates:?}: analytic {a}, finite difference {n}",
+                s.outputs[j]
+            );
+        }
+    }
+}
+
+/// fmi2GetDirectionalDerivative against central differences of the outputs in each
+/// input (set, read, set back), after `k0` steps; undeclared pairs exactly zero; a
+/// combined seed gives the sum of the columns.
+pub fn directional_derivatives_match_finite_differences(s: &Subject, k0: usize, du: f64, rel: f64) {
+    let f = s.started(k0);
+    let u = f.get(s.inputs);
+    let mut columns = Vec::new();
+    for (k, &input) in s.inputs.iter().enumerate() {
+        let (st, col) = f.try_directional_derivative(s.outputs, &[input], &[1.0]);
+        assert_eq!(st, OK, "{}", f.last_message());
+        let outputs_at = |v: f64| {
+            assert_eq!(f.set(&[input], &[v]), OK);
+            f.get(s.outputs)
+        };
+        let (lo, hi) = (outputs_at(u[k] - du), outputs_at(u[k] + du));
+        assert_eq!(f.set(&[input], &[u[k]]), OK);
+        for (j, &output) in s.outputs.iter().enumerate() {
+            let fd = (hi[j] - lo[j]) / (2.0 * du);
+            let declared = s.dependencies.contains(&(output, input));
+            if declared {
+                assert!(
+                    (col[j] - fd).abs() <= rel * fd.abs().max(1e-12),
+                    "d{output}/d{input}: analytic {}, finite difference {fd}",
+                    col[j]
+                );
+            } else {
+                assert_eq!(
+                    col[j], 0.0,
+                    "d{output}/d{input} is not declared but nonzero"
+                );
+                assert!(
+                    fd.abs() < 1e-9,
+                    "d{output}/d{input} is not declared but the output moves ({fd})"
+                );
+            }
+        }
+        columns.push(col);
+    }
+    let seed: Vec<f64> = (0..s.inputs.len()).map(|k| 1.0 + k as f64).collect();
+    let (st, combined) = f.try_directional_derivative(s.outputs, s.inputs, &seed);
+    assert_eq!(st, OK);
+    for j in 0..s.outputs.len() {
+        let sum: f64 = columns.iter().zip(&seed).map(|(c, w)| c[j] * w).sum();
+        assert!((combined[j] - sum).abs() <= 1e-12 * sum.abs().max(1.0));
+    }
+}
+
+/// fmi2DoStep (with inputs and their rates set and outputs read every step, as a master
+/// does) allocates nothing. `allocations` is the test binary's global allocation
+/// counter (see [`Counting`]); run this in a test binary of its own.
+pub fn do_step_allocates_nothing(s: &Subject, allocations: &AtomicUsize) {
+    let f = s.started(1);
+    let orders = vec![1; s.inputs.len()];
+    let mut values = s.excitation.to_vec();
+    let mut out = vec![0.0; s.outputs.len()];
+    let before = allocations.load(Ordering::SeqCst);
+    for k in 1..3000 {
+        values[0] = s.excitation[0] * (1.0 + 1e-3 * (k % 7) as f64);
+        unsafe {
+            let c = f.c;
+            let a = f.api;
+            (a.set_real.unwrap())(c, s.inputs.as_ptr(), s.inputs.len(), values.as_ptr());
+            (a.set_real_input_derivatives.unwrap())(
+                c,
+                s.inputs.as_ptr(),
+                s.inputs.len(),
+                orders.as_ptr(),
+                s.rates.as_ptr(),
+            );
+            assert_eq!((a.do_step.unwrap())(c, k as f64 * s.h, s.h, 1), OK);
+            (a.get_real.unwrap())(c, s.outputs.as_ptr(), s.outputs.len(), out.as_mut_ptr());
+        }
+    }
+    let n = allocations.load(Ordering::SeqCst) - before;
+    assert_eq!(n, 0, "{n} heap allocations in 3000 communication steps");
+    let v = vec![1u8; 16];
+    assert!(
+        allocations.load(Ordering::SeqCst) > before,
+        "the counter counts: {v:?}"
+    );
+}
+
+/// A global allocator that counts allocations: `#[global_allocator] static A: Counting =
+/// Counting(&COUNTER);` in a test binary.
+pub struct Counting(pub &'static AtomicUsize);
+
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
+        self.0.fetch_add(1, Ordering::SeqCst);
+        unsafe { std::alloc::System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: std::alloc::Layout, n: usize) -> *mut u8 {
+        self.0.fetch_add(1, Ordering::SeqCst);
+        unsafe { std::alloc::System.realloc(p, l, n) }
+    }
+}

@@ -1,0 +1,164 @@
+//! TractionControl through its C ABI, as an importer sees it: the repository's generic
+//! conformance checks (fmi-testkit), then the controller's own behaviour.
+
+use fmi_testkit::checks::{self, Subject};
+use fmi_testkit::{Fmu, ERROR, OK};
+use traction_control::fmu::variables::{vr, GUID};
+
+const S: Subject = Subject {
+    api: fmi_testkit::api!(traction_control),
+    guid: GUID,
+    inputs: &[vr::v_meas],
+    outputs: &[vr::T_cmd, vr::v_set],
+    parameter: vr::K_p,
+    dependencies: &[],
+    h: 0.01,
+    // Just below the setpoint: the torque loop works in its linear range.
+    excitation: &[0.99],
+    rates: &[0.2],
+};
+
+#[test]
+fn instantiation() {
+    checks::instantiation(&S);
+}
+
+#[test]
+fn state_machine() {
+    checks::state_machine(&S);
+}
+
+#[test]
+fn refused_calls_change_nothing() {
+    checks::refused_calls_change_nothing(&S);
+}
+
+#[test]
+fn fmu_state_round_trip_bit_for_bit() {
+    checks::fmu_state_round_trip(&S);
+}
+
+#[test]
+fn reset_reproduces_a_fresh_run() {
+    checks::reset_reproduces_a_fresh_run(&S);
+}
+
+#[test]
+fn instances_are_independent_across_threads() {
+    checks::instances_are_independent_across_threads(&S);
+}
+
+#[test]
+fn output_derivatives_match_finite_differences() {
+    checks::output_derivatives_match_finite_differences(&S, 40, 1e-5, 1e-6, 1e-6);
+}
+
+/// No output follows v_meas directly: every partial derivative is zero, and so are the
+/// finite differences.
+#[test]
+fn directional_derivatives_match_finite_differences() {
+    checks::directional_derivatives_match_finite_differences(&S, 40, 1e-3, 1e-9);
+}
+
+/// Standalone default experiment: the measured speed stays at 1 m/s while the setpoint
+/// ramps to 25 m/s at t_reach = 80 s; the command rises at the jerk limit, saturates at
+/// T_max and stays there; the anti-windup keeps the integral part bounded.
+#[test]
+fn default_experiment_saturates_at_the_torque_limit() {
+    let f = S.fmu();
+    f.start();
+    assert_eq!(f.get1(vr::t_reach), 80.0);
+    let out = f.run(0, 0.01, 10_000, &[vr::T_cmd, vr::v_set]);
+    let end = out.last().unwrap();
+    assert_eq!(end[1], 25.0);
+    assert!((end[0] - 800.0).abs() < 1e-9, "{}", end[0]);
+    assert!((out[4999][1] - (1.0 + 0.3 * 50.0)).abs() < 1e-12);
+    // Never faster than the jerk limit.
+    let worst_rate = out
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).abs() / 0.01)
+        .fold(0.0, f64::max);
+    assert!(worst_rate <= 870.0 * (1.0 + 1e-9), "{worst_rate}");
+}
+
+/// The measured speed following the setpoint ramp exactly, told to the FMU through its
+/// input derivative: the speed error is zero throughout, so the command stays at T0 to
+/// rounding. Held over each step instead, the input is a staircase whose error makes
+/// the controller push.
+#[test]
+fn input_derivatives_make_the_measured_speed_a_ramp() {
+    let (h, n) = (0.02, 1000);
+    let run = |with_rates: bool| {
+        let f = S.fmu();
+        f.start();
+        let mut worst = 0.0f64;
+        for k in 0..n {
+            let t = k as f64 * h;
+            assert_eq!(f.set(&[vr::v_meas], &[1.0 + 0.3 * t]), OK);
+            if with_rates {
+                assert_eq!(f.set_input_derivatives(&[vr::v_meas], &[1], &[0.3]), OK);
+            }
+            assert_eq!(f.step(t, h), OK);
+            worst = worst.max(f.get1(vr::T_cmd).abs());
+        }
+        worst
+    };
+    let (ramp, held) = (run(true), run(false));
+    eprintln!("largest |T_cmd| with input derivatives {ramp:e} N m, held {held:e} N m");
+    assert!(ramp < 1e-9, "{ramp}");
+    assert!(held > 1.0, "{held}");
+}
+
+/// The start time reaches the setpoint: from t = 10 s the setpoint starts at v(10) = 4 m/s.
+#[test]
+fn the_setpoint_follows_the_experiment_start_time() {
+    let f = S.fmu();
+    assert_eq!(f.setup_from(None, 10.0), OK);
+    assert_eq!(f.enter_init(), OK);
+    assert!((f.get1(vr::v_set) - 4.0).abs() < 1e-12);
+    assert_eq!(f.exit_init(), OK);
+    assert_eq!(f.step(10.0, 1.0), OK);
+    assert!((f.get1(vr::v_set) - 4.3).abs() < 1e-12);
+    assert_eq!(f.output_derivatives(&[vr::v_set]), vec![0.3]);
+}
+
+/// Relations between parameters are checked when the run starts, so they may be set in
+/// any order; a refusal names the cause and the instance can still be fixed.
+#[test]
+fn inconsistent_limits_are_refused_at_exit_initialization() {
+    let f = S.fmu();
+    assert_eq!(f.setup(None), OK);
+    assert_eq!(f.enter_init(), OK);
+    assert_eq!(f.set(&[vr::T_min], &[900.0]), OK);
+    assert_eq!(f.exit_init(), ERROR);
+    assert!(f.last_message().contains("T_min"), "{}", f.last_message());
+    assert_eq!(f.set(&[vr::T_max], &[1000.0],), OK);
+    assert_eq!(f.set(&[vr::T0], &[950.0]), OK);
+    assert_eq!(f.exit_init(), OK, "{}", f.last_message());
+    assert_eq!(f.get1(vr::T_cmd), 950.0);
+    assert_eq!(f.set(&[vr::tau], &[0.0]), ERROR);
+    assert!(f.last_message().contains("tau"));
+}
+
+#[test]
+fn input_derivatives_of_order_two_are_refused_clearly() {
+    let f = S.started(1);
+    assert_eq!(f.set_input_derivatives(&[vr::v_meas], &[2], &[1.0]), ERROR);
+    let m = f.last_message();
+    assert!(
+        m.contains("order 2") && m.contains("order 1") && m.contains("v_meas"),
+        "{m}"
+    );
+}
+
+#[test]
+fn solver_statistics_are_logged_on_request() {
+    let f = Fmu::new(S.api, GUID);
+    assert_eq!(f.debug_logging(true), OK);
+    f.start();
+    assert_eq!(f.step(0.0, 0.01), OK);
+    assert!(f
+        .logs()
+        .iter()
+        .any(|l| l.category == "logSolver" && l.message.contains("DOP853")));
+}
