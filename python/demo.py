@@ -820,7 +820,10 @@ CAPTIONS = {
                 "resonance while its amplitude stays within a few micrometres.",
     GPE_PNG: "Allowed GPE: for each speed, the largest e that keeps the steady-state amplitude "
              "of x (blue) or of F (green) at its limit; the answer is the lowest point of both "
-             "curves over the speed range.",
+             "curves over the speed range. Circles: the exact solver held at the worst speeds "
+             "with the allowed e, its amplitudes scaled to the limits. A run that only passes "
+             "through the resonance stays below the steady state (see the resonance curve), so "
+             "the answer holds for running at any speed of the range for as long as it takes.",
     PNG_NAME: "The default experiment (exact solver) against speed: x with its envelope, and "
               "the contact force F.",
 }
