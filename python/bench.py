@@ -51,9 +51,10 @@ TARGET_ERROR = 1e-9
 TARGET_TIME = 10e-3
 #: Target speed-up over scipy's DOP853 at matched accuracy.
 TARGET_SPEEDUP = 100.0
-#: Communication step and number of calls for the per-step cost through fmpy.
+#: Communication step, calls per round and rounds (median) for the per-step cost through fmpy.
 STEP_H = 1e-3
 STEP_CALLS = 20_000
+STEP_ROUNDS = 5
 #: Stop timing a scipy configuration after this many seconds of repeated runs.
 REPEAT_BUDGET = 1.5
 
@@ -195,11 +196,21 @@ def per_step_through_fmpy(fmu: Path, md) -> tuple[float, float | None]:
         slave.enterInitializationMode()
         slave.exitInitializationMode()
         do_step = slave.doStep
-        t, start = 0.0, time.perf_counter()
-        for i in range(STEP_CALLS):
-            do_step(i * STEP_H, STEP_H)
-        fmu_step = (time.perf_counter() - start) / STEP_CALLS
+        steps_done = 0
 
+        def per_call() -> float:
+            """Median over STEP_ROUNDS rounds of STEP_CALLS consecutive steps."""
+            nonlocal steps_done
+            rounds = []
+            for _ in range(STEP_ROUNDS):
+                start = time.perf_counter()
+                for i in range(steps_done, steps_done + STEP_CALLS):
+                    do_step(i * STEP_H, STEP_H)
+                rounds.append((time.perf_counter() - start) / STEP_CALLS)
+                steps_done += STEP_CALLS
+            return statistics.median(rounds)
+
+        fmu_step = per_call()
         noop_step = None
         lib = compile_noop(Path(tmp))
         if lib is not None:
@@ -208,10 +219,7 @@ def per_step_through_fmpy(fmu: Path, md) -> tuple[float, float | None]:
             noop.argtypes, noop.restype = real.argtypes, real.restype
             noop.argnames = real.argnames
             slave._functions["fmi2DoStep"] = noop
-            start = time.perf_counter()
-            for i in range(STEP_CALLS):
-                do_step(t, STEP_H)
-            noop_step = (time.perf_counter() - start) / STEP_CALLS
+            noop_step = per_call()
             slave._functions["fmi2DoStep"] = real
         slave.terminate()
         slave.freeInstance()
