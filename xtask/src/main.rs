@@ -1,6 +1,8 @@
 //! `cargo xtask <command>`: the project's automation, in Rust instead of shell scripts.
 //!
-//! - `fmu`: build the release library and package `target/fmu/WheelsetBogie.fmu`
+//! - `fmu`: build the release libraries and package every FMU of the repository:
+//!   `target/fmu/TractionDrive.fmu`, `TractionControl.fmu`, `WheelsetBogie.fmu` (one path
+//!   a line, WheelsetBogie's last)
 //! - `demo`: the main job: build the FMU, simulate through fmpy, write the report
 //!   (`results/index.html` with its plots and CSV), print a summary; refreshes the
 //!   pictures in `docs/` that the README and the FMU's documentation show
@@ -20,17 +22,53 @@ use fmi_codegen::guid;
 
 const MODEL: &str = "WheelsetBogie";
 
+/// One FMU of the repository: what building and packaging it needs.
+struct FmuModel {
+    /// modelIdentifier: the archive's and the binary's name.
+    id: &'static str,
+    /// Cargo package.
+    package: &'static str,
+    /// The cdylib's file name under target/release.
+    lib: &'static str,
+    /// The crate's directory (relative to the root), holding `modelDescription.xml.in`,
+    /// `docs/index.html` (with the pictures it shows) and the `Cargo.toml` with its version.
+    dir: &'static str,
+}
+
+/// Every FMU that `cargo xtask fmu` packages, in packaging order: WheelsetBogie last, so
+/// the last line of the command's output stays its path.
+const MODELS: &[FmuModel] = &[
+    FmuModel {
+        id: "TractionDrive",
+        package: "traction-drive",
+        lib: "libtraction_drive.so",
+        dir: "crates/traction-drive",
+    },
+    FmuModel {
+        id: "TractionControl",
+        package: "traction-control",
+        lib: "libtraction_control.so",
+        dir: "crates/traction-control",
+    },
+    FmuModel {
+        id: MODEL,
+        package: "wheelset-bogie",
+        lib: "libwheelset_bogie.so",
+        dir: "",
+    },
+];
+
 type Result<T = ()> = std::result::Result<T, String>;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let r = match args.first().map(String::as_str) {
-        Some("fmu") => fmu().map(|p| println!("{}", p.display())),
+        Some("fmu") => fmus().map(|ps| ps.iter().for_each(|p| println!("{}", p.display()))),
         Some("demo") => demo(&args[1..]),
         Some("bench") => bench(),
         Some("test") => test(),
         Some("prereqs") => prerequisites(),
-        _ => Err("usage: cargo xtask <fmu|demo|bench|test|prereqs>\n  fmu    build and package target/fmu/WheelsetBogie.fmu\n  demo   build, simulate, write the report results/index.html (plots, CSV) and print a summary\n  bench  time the FMU through the C ABI, scipy and fmpy; print one table\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang and the Python environment only".into()),
+        _ => Err("usage: cargo xtask <fmu|demo|bench|test|prereqs>\n  fmu    build and package target/fmu/{TractionDrive,TractionControl,WheelsetBogie}.fmu\n  demo   build, simulate, write the report results/index.html (plots, CSV) and print a summary\n  bench  time the FMU through the C ABI, scipy and fmpy; print one table\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang and the Python environment only".into()),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
@@ -190,8 +228,8 @@ fn prerequisites() -> Result {
     ensure_venv()
 }
 
-fn crate_version() -> Result<String> {
-    let toml = std::fs::read_to_string(root().join("Cargo.toml")).map_err(|e| e.to_string())?;
+fn crate_version(dir: &Path) -> Result<String> {
+    let toml = std::fs::read_to_string(dir.join("Cargo.toml")).map_err(|e| e.to_string())?;
     let pkg = toml
         .split("[package]")
         .nth(1)
@@ -235,24 +273,48 @@ pub fn model_description(template: &str, version: &str, date: &str) -> String {
         .replace("{{GENERATION_DATE_AND_TIME}}", date)
 }
 
+/// Builds and packages every FMU (WheelsetBogie's path is the one returned).
 fn fmu() -> Result<PathBuf> {
+    fmus()?.pop().ok_or_else(|| "no FMU packaged".into())
+}
+
+/// Builds the release libraries of all [`MODELS`] in one cargo call, packages each as
+/// `target/fmu/<modelIdentifier>.fmu`; the paths in [`MODELS`] order.
+fn fmus() -> Result<Vec<PathBuf>> {
     ensure_libclang()?;
-    run(cargo().args(["build", "--release", "--package", "wheelset-bogie", "--lib"]))?;
-    let lib = target_dir().join("release").join("libwheelset_bogie.so");
-    let template = std::fs::read_to_string(root().join("modelDescription.xml.in"))
-        .map_err(|e| e.to_string())?;
-    let xml = model_description(&template, &crate_version()?, &utc_now());
-    let doc = std::fs::read_to_string(root().join("docs").join("index.html"))
-        .map_err(|e| format!("docs/index.html: {e}"))?
-        .replace("{{VARIABLES_TABLE}}", &variables_table(&template)?)
-        .replace("{{VERSION}}", &crate_version()?);
+    let mut build = cargo();
+    build.args(["build", "--release", "--lib"]);
+    for m in MODELS {
+        build.args(["--package", m.package]);
+    }
+    run(&mut build)?;
     let out_dir = target_dir().join("fmu");
     std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
-    let path = out_dir.join(format!("{MODEL}.fmu"));
+    let date = utc_now();
+    MODELS
+        .iter()
+        .map(|m| package_model(m, &out_dir, &date))
+        .collect()
+}
+
+/// Packages one model whose release library is built.
+fn package_model(m: &FmuModel, out_dir: &Path, date: &str) -> Result<PathBuf> {
+    let dir = root().join(m.dir);
+    let lib = target_dir().join("release").join(m.lib);
+    let template = std::fs::read_to_string(dir.join("modelDescription.xml.in"))
+        .map_err(|e| format!("{}/modelDescription.xml.in: {e}", m.dir))?;
+    let version = crate_version(&dir)?;
+    let xml = model_description(&template, &version, date);
+    let docs = dir.join("docs");
+    let doc = std::fs::read_to_string(docs.join("index.html"))
+        .map_err(|e| format!("{}: {e}", docs.join("index.html").display()))?
+        .replace("{{VARIABLES_TABLE}}", &variables_table(&template)?)
+        .replace("{{VERSION}}", &version);
+    let path = out_dir.join(format!("{}.fmu", m.id));
     let binary = std::fs::read(&lib).map_err(|e| format!("{}: {e}", lib.display()))?;
 
-    let images = documentation_images(&root().join("docs"))?;
-    package(&path, &xml, &binary, &doc, &images)?;
+    let images = documentation_images(&docs)?;
+    package(&path, m.id, &xml, &binary, &doc, &images)?;
     eprintln!(
         "xtask: packaged {} (GUID {})",
         path.display(),
@@ -266,6 +328,7 @@ fn fmu() -> Result<PathBuf> {
 /// folder.
 fn package(
     path: &Path,
+    id: &str,
     xml: &str,
     binary: &[u8],
     doc: &str,
@@ -280,14 +343,15 @@ fn package(
         zip.write_all(data).map_err(|e| e.to_string())
     };
     add("modelDescription.xml", xml.as_bytes())?;
-    add(&format!("binaries/linux64/{MODEL}.so"), binary)?;
+    add(&format!("binaries/linux64/{id}.so"), binary)?;
     add("documentation/index.html", doc.as_bytes())?;
     for (name, data) in images {
         add(&format!("documentation/{name}"), data)?;
     }
     add(
         "resources/README.txt",
-        b"WheelsetBogie needs no resources; this folder exists because some importers expect it.\n",
+        format!("{id} needs no resources; this folder exists because some importers expect it.\n")
+            .as_bytes(),
     )?;
     zip.finish().map_err(|e| e.to_string())?;
     Ok(())
@@ -478,7 +542,7 @@ mod tests {
 
         let images = documentation_images(&docs).unwrap();
         let path = std::env::temp_dir().join(format!("xtask-test-{}.fmu", std::process::id()));
-        package(&path, "<xml/>", b"\x7fELF", &index, &images).unwrap();
+        package(&path, MODEL, "<xml/>", b"\x7fELF", &index, &images).unwrap();
         let mut zip = zip::ZipArchive::new(std::fs::File::open(&path).unwrap()).unwrap();
         for name in &shown {
             let mut entry = zip
@@ -490,6 +554,51 @@ mod tests {
         }
         assert!(zip.by_name("documentation/index.html").is_ok());
         std::fs::remove_file(&path).unwrap();
+    }
+
+    /// Each packaged model's template names it, its crate builds the library the
+    /// packaging reads, and its documentation has the placeholders packaging fills.
+    #[test]
+    fn every_model_is_described_built_and_documented() {
+        assert_eq!(
+            MODELS.last().unwrap().id,
+            MODEL,
+            "WheelsetBogie must come last"
+        );
+        for m in MODELS {
+            let dir = root().join(m.dir);
+            let t = std::fs::read_to_string(dir.join("modelDescription.xml.in")).unwrap();
+            assert!(
+                t.contains(&format!("modelIdentifier=\"{}\"", m.id)),
+                "{}",
+                m.id
+            );
+            let toml = std::fs::read_to_string(dir.join("Cargo.toml")).unwrap();
+            assert!(
+                toml.contains(&format!("name = \"{}\"", m.package)),
+                "{}",
+                m.id
+            );
+            let lib_name = m
+                .lib
+                .strip_prefix("lib")
+                .unwrap()
+                .strip_suffix(".so")
+                .unwrap();
+            assert!(
+                toml.contains(&format!("name = \"{lib_name}\"")),
+                "{}",
+                m.lib
+            );
+            assert!(crate_version(&dir).is_ok());
+            let doc = std::fs::read_to_string(dir.join("docs").join("index.html")).unwrap();
+            assert!(
+                doc.contains("{{VARIABLES_TABLE}}") && doc.contains("{{VERSION}}"),
+                "{}",
+                m.id
+            );
+            assert!(!variables_table(&t).unwrap().is_empty());
+        }
     }
 
     #[test]

@@ -385,6 +385,7 @@ mod tests {
             }
             v_max = v_max.max(v);
         }
+        eprintln!("closed loop: error at 60 s {err_at_60:e} m/s, largest speed {v_max} m/s");
         assert!(
             err_at_60.abs() < 1e-4,
             "tracking error at 60 s: {err_at_60}"
