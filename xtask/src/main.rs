@@ -2,7 +2,8 @@
 //!
 //! - `fmu`: build the release libraries and package every FMU of the repository:
 //!   `target/fmu/TractionDrive.fmu`, `TractionControl.fmu`, `WheelsetBogie.fmu` (one path
-//!   a line, WheelsetBogie's last)
+//!   a line, WheelsetBogie's last), then each `ssp/<Name>/SystemStructure.ssd` with the
+//!   FMUs it references as `target/fmu/<Name>.ssp` (the coupled system, WheelsetDrive)
 //! - `demo`: the main job: build the FMU, simulate through fmpy, write the report
 //!   (`results/index.html` with its plots and CSV), print a summary; refreshes the
 //!   pictures in `docs/` that the README and the FMU's documentation show
@@ -291,10 +292,87 @@ fn fmus() -> Result<Vec<PathBuf>> {
     let out_dir = target_dir().join("fmu");
     std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
     let date = utc_now();
-    MODELS
+    let paths = MODELS
         .iter()
         .map(|m| package_model(m, &out_dir, &date))
-        .collect()
+        .collect::<Result<Vec<_>>>()?;
+    for ssp in package_ssps(&out_dir)? {
+        eprintln!("xtask: packaged {}", ssp.display());
+    }
+    Ok(paths)
+}
+
+/// Packages every `ssp/<Name>/SystemStructure.ssd` as `target/fmu/<Name>.ssp`: the
+/// description plus each FMU that it references as `source="resources/<X>.fmu"`, taken
+/// from the FMUs just packaged in `out_dir` (a reference to any other FMU is an error).
+fn package_ssps(out_dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut made = Vec::new();
+    let Ok(entries) = std::fs::read_dir(root().join("ssp")) else {
+        return Ok(made);
+    };
+    let mut dirs: Vec<PathBuf> = entries.flatten().map(|e| e.path()).collect();
+    dirs.sort();
+    for dir in dirs {
+        let ssd_path = dir.join("SystemStructure.ssd");
+        let Ok(ssd) = std::fs::read_to_string(&ssd_path) else {
+            continue;
+        };
+        let name = dir.file_name().unwrap().to_string_lossy().into_owned();
+        let path = out_dir.join(format!("{name}.ssp"));
+        let file = std::fs::File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let mut zip = zip::ZipWriter::new(file);
+        let opts = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated);
+        let mut add = |entry: &str, data: &[u8]| -> Result {
+            zip.start_file(entry, opts).map_err(|e| e.to_string())?;
+            zip.write_all(data).map_err(|e| e.to_string())
+        };
+        add("SystemStructure.ssd", ssd.as_bytes())?;
+        for source in ssd_sources(&ssd)? {
+            let fmu = source
+                .strip_prefix("resources/")
+                .filter(|f| f.ends_with(".fmu") && !f.contains('/'))
+                .ok_or_else(|| {
+                    format!(
+                        "{}: source {source:?} is not resources/<X>.fmu",
+                        ssd_path.display()
+                    )
+                })?;
+            let data = std::fs::read(out_dir.join(fmu)).map_err(|e| {
+                format!(
+                    "{}: {fmu} is not one of the packaged FMUs: {e}",
+                    ssd_path.display()
+                )
+            })?;
+            add(&source, &data)?;
+        }
+        zip.finish().map_err(|e| e.to_string())?;
+        made.push(path);
+    }
+    Ok(made)
+}
+
+/// The `source` attributes of the `ssd:Component` elements of a system structure description.
+fn ssd_sources(ssd: &str) -> Result<Vec<String>> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(ssd);
+    let mut sources = Vec::new();
+    loop {
+        match reader.read_event().map_err(|e| e.to_string())? {
+            Event::Start(e) | Event::Empty(e) if e.name().as_ref() == b"ssd:Component" => {
+                for a in e.attributes().flatten() {
+                    if a.key.as_ref() == b"source" {
+                        sources.push(a.unescape_value().map_err(|e| e.to_string())?.into_owned());
+                    }
+                }
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    sources.sort();
+    sources.dedup();
+    Ok(sources)
 }
 
 /// Packages one model whose release library is built.
@@ -599,6 +677,19 @@ mod tests {
             );
             assert!(!variables_table(&t).unwrap().is_empty());
         }
+    }
+
+    /// The coupled system's SSD references exactly the repository's FMUs, as resources/.
+    #[test]
+    fn ssd_references_the_packaged_fmus() {
+        let ssd =
+            std::fs::read_to_string(root().join("ssp/WheelsetDrive/SystemStructure.ssd")).unwrap();
+        let mut want: Vec<String> = MODELS
+            .iter()
+            .map(|m| format!("resources/{}.fmu", m.id))
+            .collect();
+        want.sort();
+        assert_eq!(ssd_sources(&ssd).unwrap(), want);
     }
 
     #[test]
