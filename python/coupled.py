@@ -1,0 +1,465 @@
+"""The coupled system -- wheelset + elastic drive + speed controller -- as a scripted
+fmpy co-simulation master. Copy it, it is meant to be read.
+
+    TractionControl.T_cmd      -> TractionDrive.T_cmd        (motor torque command)
+    WheelsetBogie.wheel_speed  -> TractionDrive.wheel_speed  (the gear's axle side)
+    WheelsetBogie.v1           -> TractionControl.v_meas     (measured vehicle speed)
+    TractionDrive.M            -> WheelsetBogie.M            (torque on the wheelset)
+
+The same system, with the same parameters, is ``ssp/WheelsetDrive/SystemStructure.ssd``,
+packaged by ``cargo xtask fmu`` as ``WheelsetDrive.ssp`` next to the three FMUs; libcosim
+and ecos run it from there (python/tests/test_coupled.py compares them with this master).
+
+The master (``simulate``) is a Jacobi scheme with a fixed communication step H: every FMU
+steps over [t_n, t_n + H] with inputs known at t_n, then outputs are exchanged.
+
+* ``input_derivatives=False``: inputs are held over the step (zero-order hold), as
+  libcosim and ecos do. The coupling error is first order in H.
+* ``input_derivatives=True``: each input also gets the first time derivative of the
+  partner's output (fmi2GetRealOutputDerivatives -> fmi2SetRealInputDerivatives, order 1),
+  so each FMU integrates its inputs as straight lines over the step (first-order hold).
+  All three FMUs have canInterpolateInputs and maxOutputDerivativeOrder = 1. The
+  coupling error is second order in H.
+
+The exchange at a communication point (``exchange``):
+
+* ``"ordered"`` (default): connections are served one after another in the order of
+  ``CONNECTIONS``, reading each source after the previous sinks were set. The drive's M
+  follows its input wheel_speed directly (through the coupling's damper), so it is read
+  after wheel_speed was set: M(t_n) and dM/dt(t_n) then belong to the wheel speed and
+  wheel acceleration at t_n. (WheelsetBogie's wheel_speed and v1 do not follow M directly
+  under its exact solver, and T_cmd is a state: the order has no loop.)
+* ``"jacobi"``: all sources are read first, then all sinks set: what libcosim and ecos do.
+  The drive's M is then read with the wheel speed of the previous point; with held
+  inputs that changes nothing of the order, but with input derivatives it spoils it
+  (dM/dt misses -i^2 d_c dw_w/dt, since the drive's input derivatives stand at 0 after a
+  step), so that combination is first order again.
+
+Commands:
+
+    python python/coupled.py --scenario      # run-up through the GPE resonance: peak shaft torques, plot
+    python python/coupled.py --convergence   # coupling error against a monolithic reference vs H
+
+The FMUs are looked up in ``--fmu-dir`` (default: the directory of $WHEELSET_FMU, else
+$CARGO_TARGET_DIR/fmu or target/fmu), where ``cargo xtask fmu`` puts them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+ROOT = Path(__file__).resolve().parent.parent
+
+COMPONENTS = ("WheelsetBogie", "TractionDrive", "TractionControl")
+
+#: (source component, output, sink component, input), in the order of the "ordered"
+#: exchange: sources without direct feedthrough first, the drive's M last.
+CONNECTIONS = (
+    ("TractionControl", "T_cmd", "TractionDrive", "T_cmd"),
+    ("WheelsetBogie", "wheel_speed", "TractionDrive", "wheel_speed"),
+    ("WheelsetBogie", "v1", "TractionControl", "v_meas"),
+    ("TractionDrive", "M", "WheelsetBogie", "M"),
+)
+
+#: The drive's defaults (TractionDrive's modelDescription) and the wheelset's.
+J_M, GEAR, R_WHEEL, THETA_TOTAL = 3.5, 6.5, 0.43, 300.0
+
+
+def coupled_parameters(v0: float = 1.0, e: float = 5e-4, k_c: float = 60000.0,
+                       d_c: float = 91.65, v_target: float = 25.0, a_ref: float = 0.3,
+                       t_start: float = 0.0, **extra: Mapping[str, float]) -> dict[str, dict[str, float]]:
+    """Start values of a consistent coupled system (the SSD's parameter set at the defaults).
+
+    WheelsetBogie's Theta is the wheelset alone: the drive FMU carries the motor rotor, so
+    Theta = 300 - J_m i^2 = 152.125 kg.m2 keeps the total rotating inertia of the
+    wheelset FMU's defaults. Everything starts at v0 without relative motion: motor speed
+    i v0/R, coupling twist 0 (the torque command starts at T0 = 0), setpoint from v0.
+    ``extra`` maps a component to further start values, e.g.
+    ``{"TractionControl": {"K_p": 500.0}}``.
+    """
+    p = {
+        "WheelsetBogie": {"Theta": THETA_TOTAL - J_M * GEAR**2, "v0": v0, "e": e, "M": 0.0},
+        "TractionDrive": {"J_m": J_M, "i": GEAR, "k_c": k_c, "d_c": d_c,
+                          "w_m0": GEAR * v0 / R_WHEEL, "phi0": 0.0,
+                          "T_cmd": 0.0, "wheel_speed": v0 / R_WHEEL},
+        "TractionControl": {"v_start": v0, "v_target": v_target, "a_ref": a_ref,
+                            "t_start": t_start, "T0": 0.0, "v_meas": v0},
+    }
+    for component, values in extra.items():
+        p[component].update(values)
+    return p
+
+
+#: What ``simulate`` records by default, per component.
+RECORD = {
+    "WheelsetBogie": ("x", "x_dot", "F", "v1", "v2", "wheel_speed", "M"),
+    "TractionDrive": ("M", "shaft_torque", "motor_speed"),
+    "TractionControl": ("T_cmd", "v_set"),
+}
+
+
+def default_fmu_dir() -> Path:
+    """Where ``cargo xtask fmu`` puts the FMUs (and WheelsetDrive.ssp)."""
+    if os.environ.get("WHEELSET_FMU"):
+        return Path(os.environ["WHEELSET_FMU"]).resolve().parent
+    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+    if not target.is_absolute():
+        target = ROOT / target
+    return target / "fmu"
+
+
+class Component:
+    """One FMU instance with its variables by name."""
+
+    def __init__(self, name: str, fmu_path: Path, unzip_root: Path):
+        self.name = name
+        self.md = read_model_description(str(fmu_path))
+        unzip = unzip_root / name
+        extract(str(fmu_path), unzipdir=str(unzip))
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip),
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=name)
+
+    def vr(self, name: str) -> int:
+        return self.vars[name].valueReference
+
+    def set_start(self, values: Mapping[str, float]) -> None:
+        for name, value in values.items():
+            var = self.vars[name]
+            if var.type == "Real":
+                self.fmu.setReal([var.valueReference], [float(value)])
+            elif var.type in ("Integer", "Enumeration"):
+                self.fmu.setInteger([var.valueReference], [int(value)])
+            else:
+                raise TypeError(f"{self.name}.{name}: type {var.type} not handled")
+
+
+@dataclass
+class Result:
+    """Time series of a coupled run: ``time`` and ``signals["Component.variable"]``."""
+    time: np.ndarray
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.time if key == "time" else self.signals[key]
+
+
+def simulate(fmu_dir: Path | str | None = None, t_stop: float = 100.0, step: float = 1e-3,
+             parameters: Mapping[str, Mapping[str, float]] | None = None,
+             input_derivatives: bool = False, exchange: str = "ordered",
+             record: Mapping[str, Sequence[str]] = RECORD, t_start: float = 0.0,
+             tolerance: float | None = 1e-10, decimate: int = 1) -> Result:
+    """Runs the coupled system from ``t_start`` to ``t_stop`` with communication step ``step``.
+
+    ``parameters`` are the start values per component (default ``coupled_parameters()``);
+    ``tolerance`` goes to every FMU's fmi2SetupExperiment (None: the FMUs' defaults).
+    The recorded values are taken at every ``decimate``-th communication point, after
+    the exchange (so a direct-feedthrough output belongs to the inputs just set).
+    """
+    if exchange not in ("ordered", "jacobi"):
+        raise ValueError(f"exchange must be 'ordered' or 'jacobi', not {exchange!r}")
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
+    parameters = coupled_parameters() if parameters is None else parameters
+    n_steps = int(round((t_stop - t_start) / step))
+    unzip_root = Path(tempfile.mkdtemp(prefix="coupled-"))
+    comps: dict[str, Component] = {}
+    try:
+        for name in COMPONENTS:
+            comps[name] = Component(name, fmu_dir / f"{name}.fmu", unzip_root)
+        links = [(comps[a], comps[a].vr(av), comps[b], comps[b].vr(bv))
+                 for a, av, b, bv in CONNECTIONS]
+        rec = [(c, [comps[c].vr(v) for v in names], names) for c, names in record.items()]
+
+        def exchange_values(with_derivatives: bool) -> None:
+            if exchange == "ordered":
+                for src, svr, dst, dvr in links:
+                    dst.fmu.setReal([dvr], src.fmu.getReal([svr]))
+                    if with_derivatives:
+                        dst.fmu.setRealInputDerivatives(
+                            [dvr], [1], src.fmu.getRealOutputDerivatives([svr], [1]))
+            else:
+                values = [src.fmu.getReal([svr]) for src, svr, _, _ in links]
+                rates = ([src.fmu.getRealOutputDerivatives([svr], [1]) for src, svr, _, _ in links]
+                         if with_derivatives else None)
+                for k, (_, _, dst, dvr) in enumerate(links):
+                    dst.fmu.setReal([dvr], values[k])
+                    if with_derivatives:
+                        dst.fmu.setRealInputDerivatives([dvr], [1], rates[k])
+
+        # Initialization: start values, then propagate outputs to inputs in
+        # Initialization Mode (one pass per component, as libcosim does).
+        for name, c in comps.items():
+            c.fmu.instantiate()
+            c.fmu.setupExperiment(tolerance=tolerance, startTime=t_start)
+            c.set_start(parameters.get(name, {}))
+            c.fmu.enterInitializationMode()
+        for _ in comps:
+            exchange_values(False)
+        for c in comps.values():
+            c.fmu.exitInitializationMode()
+        exchange_values(input_derivatives)
+
+        n_rec = n_steps // decimate + 1
+        time = np.empty(n_rec)
+        signals = {f"{c}.{v}": np.empty(n_rec) for c, _, names in rec for v in names}
+
+        def store(j: int, t: float) -> None:
+            time[j] = t
+            for c, vrs, names in rec:
+                for v, value in zip(names, comps[c].fmu.getReal(vrs)):
+                    signals[f"{c}.{v}"][j] = value
+
+        store(0, t_start)
+        for k in range(n_steps):
+            t = t_start + k * step
+            h = (t_start + (k + 1) * step) - t
+            for c in comps.values():
+                c.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            exchange_values(input_derivatives)
+            if (k + 1) % decimate == 0:
+                store((k + 1) // decimate, t + h)
+        for c in comps.values():
+            c.fmu.terminate()
+        return Result(time=time[: n_steps // decimate + 1], signals=signals)
+    finally:
+        for c in comps.values():
+            try:
+                c.fmu.freeInstance()
+            except Exception:  # noqa: BLE001 - freeing what could be instantiated
+                pass
+        shutil.rmtree(unzip_root, ignore_errors=True)
+
+
+# -- the scenario: the metro accelerating through the GPE resonance ------------------------
+
+#: A softer coupling whose torsional frequency against a held axle, sqrt(k_c/J_m), is the
+#: wheelset mode's 46 rad/s (the wheel's rotation frequency at the GPE resonance), with
+#: the default coupling's damping ratio 0.1.
+SOFT_K_C = 7400.0
+SOFT_D_C = 0.2 * math.sqrt(SOFT_K_C * J_M)
+
+
+def scenario_cases() -> dict[str, dict[str, dict[str, float]]]:
+    """The four runs of the scenario: default and soft coupling, each with and without GPE."""
+    return {
+        "stiff coupling, e = 0.5 mm": coupled_parameters(e=5e-4),
+        "stiff coupling, e = 0": coupled_parameters(e=0.0),
+        "soft coupling, e = 0.5 mm": coupled_parameters(e=5e-4, k_c=SOFT_K_C, d_c=SOFT_D_C),
+        "soft coupling, e = 0": coupled_parameters(e=0.0, k_c=SOFT_K_C, d_c=SOFT_D_C),
+    }
+
+
+def envelope(t: np.ndarray, y: np.ndarray, window: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Moving maximum and minimum over ``window`` seconds (centres of the windows)."""
+    n = max(1, int(round(window / (t[1] - t[0]))))
+    m = len(y) // n
+    blocks = y[: m * n].reshape(m, n)
+    return t[: m * n].reshape(m, n).mean(axis=1), blocks.max(axis=1), blocks.min(axis=1)
+
+
+def scenario(fmu_dir: Path | None = None, out: Path | None = None, step: float = 1e-3,
+             t_stop: float = 100.0) -> dict[str, dict[str, float]]:
+    """Runs the four cases with input derivatives (the second-order scheme); prints the
+    peak shaft torques and writes ``coupled_runup.png`` (and a CSV per case) into ``out``."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "tests"))
+    import monolithic  # the eigenfrequencies of the linearised system
+
+    cases = scenario_cases()
+    results, summary = {}, {}
+    for name, params in cases.items():
+        r = simulate(fmu_dir, t_stop=t_stop, step=step, parameters=params,
+                     input_derivatives=True, decimate=max(1, int(round(2e-3 / step))))
+        results[name] = r
+        tc, v1, x = r["TractionDrive.shaft_torque"], r["WheelsetBogie.v1"], r["WheelsetBogie.x"]
+        late = r.time > 5.0  # after the start transient of the speed loop
+        j = int(np.argmax(np.where(late, tc, -np.inf)))
+        jx = int(np.argmax(np.abs(x)))
+        p = monolithic.Coupled.from_fmu_parameters(params)
+        modes = monolithic.eigenfrequencies(p, 20.0)[1:]
+        summary[name] = {
+            "peak_shaft_torque": float(tc[j]), "t_peak": float(r.time[j]), "v_peak": float(v1[j]),
+            "min_shaft_torque": float(np.min(np.where(late, tc, np.inf))),
+            "max_shaft_torque_all": float(np.max(tc)),
+            "peak_x": float(abs(x[jx])), "v_peak_x": float(v1[jx]),
+            "peak_M": float(np.max(r["TractionDrive.M"][late])),
+            "peak_F": float(np.max(r["WheelsetBogie.F"][late])),
+            "mode_1": float(modes[0]), "mode_2": float(modes[1]),
+        }
+    print(f"Run-up 0..{t_stop:g} s, setpoint 1 -> 25 m/s at 0.3 m/s2, H = {step * 1e3:g} ms, "
+          "input derivatives (first-order hold), fmpy master")
+    print(f"{'case':28s} {'modes [rad/s]':>16s} {'v_res [m/s]':>12s} {'peak T_c [N.m]':>15s} "
+          f"{'at v1 [m/s]':>11s} {'min T_c':>8s} {'peak M':>8s} {'peak |x| [mm]':>13s} {'at v1':>6s}")
+    for name, s in summary.items():
+        print(f"{name:28s} {s['mode_1']:7.2f} {s['mode_2']:8.2f} "
+              f"{R_WHEEL * s['mode_1']:5.2f} {R_WHEEL * s['mode_2']:6.2f} {s['peak_shaft_torque']:15.1f} "
+              f"{s['v_peak']:11.2f} {s['min_shaft_torque']:8.1f} {s['peak_M']:8.0f} "
+              f"{s['peak_x'] * 1e3:13.3f} {s['v_peak_x']:6.2f}")
+    for coupling in ("stiff", "soft"):
+        a, b = summary[f"{coupling} coupling, e = 0.5 mm"], summary[f"{coupling} coupling, e = 0"]
+        print(f"{coupling} coupling: GPE raises the peak shaft torque from {b['peak_shaft_torque']:.1f} "
+              f"to {a['peak_shaft_torque']:.1f} N.m (x {a['peak_shaft_torque'] / b['peak_shaft_torque']:.2f})")
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        plot_scenario(results, summary, out / "coupled_runup.png")
+        for name, r in results.items():
+            slug = name.replace(" coupling, e = ", "_e").replace(" mm", "mm").replace(".", "p")
+            cols = ["time"] + list(r.signals)
+            np.savetxt(out / f"coupled_{slug}.csv", np.column_stack([r[c] for c in cols]),
+                       delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+        print(f"wrote {out / 'coupled_runup.png'} and the CSV data")
+    return summary
+
+
+def plot_scenario(results: Mapping[str, Result], summary: Mapping[str, Mapping[str, float]],
+                  path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(10, 11), sharex=True)
+    colours = {"stiff coupling, e = 0.5 mm": "C0", "stiff coupling, e = 0": "C0",
+               "soft coupling, e = 0.5 mm": "C3", "soft coupling, e = 0": "C3"}
+    for name, r in results.items():
+        dashed = name.endswith("e = 0")
+        v1 = r["WheelsetBogie.v1"]
+        for ax, key, scale in ((axes[0], "TractionDrive.shaft_torque", 1.0),
+                               (axes[1], "WheelsetBogie.x", 1e3)):
+            tt, hi, lo = envelope(r.time, r[key] * scale, 0.5)
+            vv = np.interp(tt, r.time, v1)
+            ax.fill_between(vv, lo, hi, color=colours[name], alpha=0.12 if dashed else 0.35, lw=0)
+            ax.plot(vv, hi, color=colours[name], ls="--" if dashed else "-", lw=1,
+                    label=name if ax is axes[0] else None)
+        tt, hi, lo = envelope(r.time, r["WheelsetBogie.F"] / 1e3, 0.5)
+        axes[2].plot(np.interp(tt, r.time, v1), hi, color=colours[name], ls="--" if dashed else "-", lw=1)
+        axes[2].plot(np.interp(tt, r.time, v1), lo, color=colours[name], ls="--" if dashed else "-", lw=1)
+    for name, s in summary.items():
+        if not name.endswith("e = 0"):
+            axes[0].plot(s["v_peak"], s["peak_shaft_torque"], "o", color=colours[name])
+            axes[0].annotate(f"{s['peak_shaft_torque']:.0f} N.m", (s["v_peak"], s["peak_shaft_torque"]),
+                             textcoords="offset points", xytext=(6, 4), fontsize=8)
+    for ax in axes:
+        for name, s in summary.items():
+            if name.endswith("e = 0.5 mm"):
+                for w in (s["mode_1"], s["mode_2"]):
+                    if R_WHEEL * w < 26:
+                        ax.axvline(R_WHEEL * w, color=colours[name], lw=0.6, ls=":")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("shaft torque T_c, motor side [N.m]\n(band: min..max over 0.5 s)")
+    axes[1].set_ylabel("relative displacement x [mm]")
+    axes[2].set_ylabel("contact force F [kN] (min, max)")
+    axes[2].set_xlabel("vehicle speed v1 [m/s]  (dotted: R x coupled mode frequencies)")
+    axes[0].legend(fontsize=8, loc="upper left")
+    axes[0].set_title("Run-up through the GPE resonance with the elastic drive "
+                      "(WheelsetBogie + TractionDrive + TractionControl)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# -- the coupling error against the monolithic reference --------------------------------
+
+#: The convergence study's window: starting at 19 m/s, just below the resonance, the GPE
+#: oscillation builds up (time constant 2/kappa = 0.5 s) and excites both coupled modes
+#: (45 and 154 rad/s); the controller follows its ramp without reaching a limit.
+CONVERGENCE_V0, CONVERGENCE_T = 19.0, 1.0
+CONVERGENCE_STEPS = (2e-3, 1e-3, 5e-4, 2.5e-4)
+CONVERGENCE_SIGNALS = ("WheelsetBogie.x", "WheelsetBogie.v1", "TractionDrive.shaft_torque",
+                       "TractionDrive.motor_speed", "TractionControl.T_cmd")
+SCHEMES = {
+    "inputs held": dict(input_derivatives=False, exchange="ordered"),
+    "input derivatives": dict(input_derivatives=True, exchange="ordered"),
+    "input derivatives, jacobi exchange": dict(input_derivatives=True, exchange="jacobi"),
+}
+
+
+def convergence(fmu_dir: Path | None = None, steps: Sequence[float] = CONVERGENCE_STEPS,
+                schemes: Sequence[str] = tuple(SCHEMES), verbose: bool = True) -> dict:
+    """Coupling error against the monolithic reference for each scheme and H.
+
+    The error of a signal is max over the communication points of |y - y_ref|, relative to
+    the range of y_ref over the window; the FMUs run at tolerance 1e-12 and the reference
+    (DOP853, rtol 1e-12) is accurate far below the smallest error. Returns
+    {scheme: {"H": [...], "error": {signal: [...]}, "order": {signal: [...]}}}.
+    """
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "tests"))
+    import monolithic
+
+    params = coupled_parameters(v0=CONVERGENCE_V0)
+    p = monolithic.Coupled.from_fmu_parameters(params)
+    h_min = min(steps)
+    n = int(round(CONVERGENCE_T / h_min))
+    ref = monolithic.simulate(p, np.arange(n + 1) * h_min, rtol=1e-12)
+    if ref["limits_active"].any():
+        raise RuntimeError("a controller limit acts in the convergence window")
+    table = {}
+    for scheme in schemes:
+        errors = {s: [] for s in CONVERGENCE_SIGNALS}
+        for h in steps:
+            r = simulate(fmu_dir, t_stop=CONVERGENCE_T, step=h, parameters=params,
+                         tolerance=1e-12, **SCHEMES[scheme])
+            stride = int(round(h / h_min))
+            for s in CONVERGENCE_SIGNALS:
+                y_ref = ref[s][::stride]
+                errors[s].append(float(np.max(np.abs(r[s] - y_ref)) / np.ptp(ref[s])))
+        orders = {s: [math.log(e0 / e1) / math.log(h0 / h1) for e0, e1, h0, h1 in
+                      zip(errors[s], errors[s][1:], steps, steps[1:])] for s in CONVERGENCE_SIGNALS}
+        table[scheme] = {"H": list(steps), "error": errors, "order": orders}
+    if verbose:
+        print_convergence(table)
+    return table
+
+
+def print_convergence(table: Mapping) -> None:
+    short = [s.split(".")[1] for s in CONVERGENCE_SIGNALS]
+    print(f"Coupling error against the monolithic reference (scipy DOP853, rtol 1e-12), "
+          f"window 0..{CONVERGENCE_T:g} s from v0 = {CONVERGENCE_V0:g} m/s (e = 0.5 mm, GPE "
+          "resonance building up); max |y - y_ref| / range(y_ref); observed order in brackets")
+    for scheme, t in table.items():
+        print(f"\n{scheme}:")
+        print(f"  {'H [ms]':>7s} " + " ".join(f"{s:>19s}" for s in short))
+        for k, h in enumerate(t["H"]):
+            cells = []
+            for s in CONVERGENCE_SIGNALS:
+                e = t["error"][s][k]
+                o = f"({t['order'][s][k - 1]:4.2f})" if k > 0 else "      "
+                cells.append(f"{e:12.3e} {o}")
+            print(f"  {h * 1e3:7.3f} " + " ".join(cells))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--fmu-dir", type=Path, default=None,
+                    help="directory with WheelsetBogie.fmu, TractionDrive.fmu, TractionControl.fmu")
+    ap.add_argument("--scenario", action="store_true", help="run-up through the resonance")
+    ap.add_argument("--convergence", action="store_true", help="error against H, both schemes")
+    ap.add_argument("--out", type=Path, default=ROOT / "results",
+                    help="where --scenario writes coupled_runup.png and CSV (default results/)")
+    ap.add_argument("--step", type=float, default=1e-3, help="communication step of --scenario [s]")
+    args = ap.parse_args(argv)
+    if not (args.scenario or args.convergence):
+        ap.error("give --scenario and/or --convergence")
+    if args.convergence:
+        convergence(args.fmu_dir)
+        print()
+    if args.scenario:
+        scenario(args.fmu_dir, args.out, step=args.step)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
