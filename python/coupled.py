@@ -271,11 +271,17 @@ def envelope(t: np.ndarray, y: np.ndarray, window: float = 1.0) -> tuple[np.ndar
 
 
 def scenario(fmu_dir: Path | None = None, out: Path | None = None, step: float = 1e-3,
-             t_stop: float = 100.0) -> dict[str, dict[str, float]]:
+             t_stop: float = 100.0, check: bool = True,
+             figure: Path | None = None) -> dict[str, dict[str, float]]:
     """Runs the four cases with input derivatives (the second-order scheme); prints the
-    peak shaft torques and writes ``coupled_runup.png`` (and a CSV per case) into ``out``."""
+    peak shaft torques and writes ``coupled_runup.png`` (and a CSV per case, every 10 ms)
+    into ``out``, the picture also to ``figure`` if given.
+
+    With ``check``, each case is also integrated as one system (the monolithic reference
+    of python/tests/monolithic.py) and its peak shaft torque printed beside.
+    """
     sys.path.insert(0, str(Path(__file__).resolve().parent / "tests"))
-    import monolithic  # the eigenfrequencies of the linearised system
+    import monolithic  # eigenfrequencies of the linearised system, and the cross-check
 
     cases = scenario_cases()
     results, summary = {}, {}
@@ -283,34 +289,53 @@ def scenario(fmu_dir: Path | None = None, out: Path | None = None, step: float =
         r = simulate(fmu_dir, t_stop=t_stop, step=step, parameters=params,
                      input_derivatives=True, decimate=max(1, int(round(2e-3 / step))))
         results[name] = r
-        tc, v1, x = r["TractionDrive.shaft_torque"], r["WheelsetBogie.v1"], r["WheelsetBogie.x"]
+        p = monolithic.Coupled.from_fmu_parameters(params)
+        tc, v1 = r["TractionDrive.shaft_torque"], r["WheelsetBogie.v1"]
         late = r.time > 5.0  # after the start transient of the speed loop
         j = int(np.argmax(np.where(late, tc, -np.inf)))
-        jx = int(np.argmax(np.abs(x)))
-        p = monolithic.Coupled.from_fmu_parameters(params)
+        # oscillation amplitudes, half the swing within 0.5 s, on the ramp (before the
+        # setpoint's corner at t_reach, whose jerk-limited torque step is no oscillation)
+        ramp = (r.time > 5.0) & (r.time < p.t_reach - 0.5)
+        tt, hi, lo = envelope(r.time[ramp], tc[ramp], 0.5)
+        ja = int(np.argmax(hi - lo))
+        ttx, hix, lox = envelope(r.time[ramp], r["WheelsetBogie.x"][ramp], 0.5)
+        jx = int(np.argmax(hix - lox))
         modes = monolithic.eigenfrequencies(p, 20.0)[1:]
         summary[name] = {
             "peak_shaft_torque": float(tc[j]), "t_peak": float(r.time[j]), "v_peak": float(v1[j]),
             "min_shaft_torque": float(np.min(np.where(late, tc, np.inf))),
-            "max_shaft_torque_all": float(np.max(tc)),
-            "peak_x": float(abs(x[jx])), "v_peak_x": float(v1[jx]),
+            "amp_shaft_torque": float((hi[ja] - lo[ja]) / 2),
+            "v_amp_shaft_torque": float(np.interp(tt[ja], r.time, v1)),
+            "amp_x": float((hix[jx] - lox[jx]) / 2), "v_amp_x": float(np.interp(ttx[jx], r.time, v1)),
             "peak_M": float(np.max(r["TractionDrive.M"][late])),
             "peak_F": float(np.max(r["WheelsetBogie.F"][late])),
             "mode_1": float(modes[0]), "mode_2": float(modes[1]),
         }
-    print(f"Run-up 0..{t_stop:g} s, setpoint 1 -> 25 m/s at 0.3 m/s2, H = {step * 1e3:g} ms, "
-          "input derivatives (first-order hold), fmpy master")
-    print(f"{'case':28s} {'modes [rad/s]':>16s} {'v_res [m/s]':>12s} {'peak T_c [N.m]':>15s} "
-          f"{'at v1 [m/s]':>11s} {'min T_c':>8s} {'peak M':>8s} {'peak |x| [mm]':>13s} {'at v1':>6s}")
+        if check:
+            ref = monolithic.simulate(p, r.time, rtol=1e-10)
+            summary[name]["peak_shaft_torque_monolithic"] = float(
+                np.max(ref["TractionDrive.shaft_torque"][late]))
+    print(f"Run-up 0..{t_stop:g} s, setpoint 1 -> 25 m/s at 0.3 m/s2 (reached at 80 s), "
+          f"H = {step * 1e3:g} ms, input derivatives (first-order hold), fmpy master")
+    print("modes: undamped frequencies of the linearised wheelset + drive; v_res = R x mode; "
+          "amplitudes: half the swing within 0.5 s, on the ramp")
+    hdr = (f"{'case':27s} {'modes [rad/s]':>14s} {'v_res [m/s]':>12s} {'peak T_c':>9s} "
+           f"{'at v1':>6s} {'(monolithic)':>12s} {'min T_c':>8s} {'T_c ampl.':>9s} {'at v1':>6s} "
+           f"{'x ampl. [mm]':>12s} {'at v1':>6s} {'peak M':>7s} {'peak F [kN]':>11s}")
+    print(hdr)
     for name, s in summary.items():
-        print(f"{name:28s} {s['mode_1']:7.2f} {s['mode_2']:8.2f} "
-              f"{R_WHEEL * s['mode_1']:5.2f} {R_WHEEL * s['mode_2']:6.2f} {s['peak_shaft_torque']:15.1f} "
-              f"{s['v_peak']:11.2f} {s['min_shaft_torque']:8.1f} {s['peak_M']:8.0f} "
-              f"{s['peak_x'] * 1e3:13.3f} {s['v_peak_x']:6.2f}")
+        mono = s.get("peak_shaft_torque_monolithic", float("nan"))
+        print(f"{name:27s} {s['mode_1']:6.2f} {s['mode_2']:7.2f} "
+              f"{R_WHEEL * s['mode_1']:5.2f} {R_WHEEL * s['mode_2']:6.2f} {s['peak_shaft_torque']:9.1f} "
+              f"{s['v_peak']:6.2f} {mono:12.1f} {s['min_shaft_torque']:8.1f} "
+              f"{s['amp_shaft_torque']:9.1f} {s['v_amp_shaft_torque']:6.2f} {s['amp_x'] * 1e3:12.3f} "
+              f"{s['v_amp_x']:6.2f} {s['peak_M']:7.0f} {s['peak_F'] / 1e3:11.2f}")
+    print("(torques in N.m: T_c the shaft torque on the motor side, M = i T_c on the wheelset)")
     for coupling in ("stiff", "soft"):
         a, b = summary[f"{coupling} coupling, e = 0.5 mm"], summary[f"{coupling} coupling, e = 0"]
         print(f"{coupling} coupling: GPE raises the peak shaft torque from {b['peak_shaft_torque']:.1f} "
-              f"to {a['peak_shaft_torque']:.1f} N.m (x {a['peak_shaft_torque'] / b['peak_shaft_torque']:.2f})")
+              f"to {a['peak_shaft_torque']:.1f} N.m (x {a['peak_shaft_torque'] / b['peak_shaft_torque']:.2f}); "
+              f"oscillation {a['amp_shaft_torque']:.1f} N.m at {a['v_amp_shaft_torque']:.2f} m/s")
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -318,9 +343,14 @@ def scenario(fmu_dir: Path | None = None, out: Path | None = None, step: float =
         for name, r in results.items():
             slug = name.replace(" coupling, e = ", "_e").replace(" mm", "mm").replace(".", "p")
             cols = ["time"] + list(r.signals)
-            np.savetxt(out / f"coupled_{slug}.csv", np.column_stack([r[c] for c in cols]),
+            every = max(1, int(round(0.01 / (r.time[1] - r.time[0]))))
+            np.savetxt(out / f"coupled_{slug}.csv",
+                       np.column_stack([r[c][::every] for c in cols]),
                        delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
-        print(f"wrote {out / 'coupled_runup.png'} and the CSV data")
+        print(f"wrote {out / 'coupled_runup.png'} and the CSV data (coupled_*.csv)")
+    if figure is not None:
+        plot_scenario(results, summary, Path(figure))
+        print(f"wrote {figure}")
     return summary
 
 
@@ -447,8 +477,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="directory with WheelsetBogie.fmu, TractionDrive.fmu, TractionControl.fmu")
     ap.add_argument("--scenario", action="store_true", help="run-up through the resonance")
     ap.add_argument("--convergence", action="store_true", help="error against H, both schemes")
-    ap.add_argument("--out", type=Path, default=ROOT / "results",
-                    help="where --scenario writes coupled_runup.png and CSV (default results/)")
+    ap.add_argument("--out", type=Path, default=ROOT / "results" / "coupled",
+                    help="where --scenario writes coupled_runup.png and CSV (default results/coupled/)")
+    ap.add_argument("--figure", type=Path, default=None,
+                    help="also write the scenario's picture here (the README's: "
+                         "ssp/WheelsetDrive/coupled_runup.png)")
     ap.add_argument("--step", type=float, default=1e-3, help="communication step of --scenario [s]")
     args = ap.parse_args(argv)
     if not (args.scenario or args.convergence):
@@ -457,7 +490,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         convergence(args.fmu_dir)
         print()
     if args.scenario:
-        scenario(args.fmu_dir, args.out, step=args.step)
+        scenario(args.fmu_dir, args.out, step=args.step, figure=args.figure)
     return 0
 
 

@@ -22,7 +22,7 @@ The setpoint's corners (t_start, t_reach) end an integration piece each.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.integrate import solve_ivp
