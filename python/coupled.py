@@ -86,8 +86,8 @@ def coupled_parameters(v0: float = 1.0, e: float = 5e-4, k_c: float = 60000.0,
     Theta = 300 - J_m i^2 = 152.125 kg.m2 keeps the total rotating inertia of the
     wheelset FMU's defaults. Everything starts at v0 without relative motion: motor speed
     i v0/R, coupling twist 0 (the torque command starts at T0 = 0), setpoint from v0.
-    ``extra`` maps a component to further start values, e.g.
-    ``{"TractionControl": {"K_p": 500.0}}``.
+    Further start values go by component, e.g.
+    ``coupled_parameters(TractionControl={"K_p": 500.0})``.
     """
     p = {
         "WheelsetBogie": {"Theta": THETA_TOTAL - J_M * GEAR**2, "v0": v0, "e": e, "M": 0.0},
@@ -262,8 +262,10 @@ def scenario_cases() -> dict[str, dict[str, dict[str, float]]]:
     }
 
 
-def envelope(t: np.ndarray, y: np.ndarray, window: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """Moving maximum and minimum over ``window`` seconds (centres of the windows)."""
+def envelope(t: np.ndarray, y: np.ndarray,
+             window: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Maximum and minimum of ``y`` over consecutive windows of ``window`` seconds:
+    (the windows' mean times, maxima, minima)."""
     n = max(1, int(round(window / (t[1] - t[0]))))
     m = len(y) // n
     blocks = y[: m * n].reshape(m, n)
