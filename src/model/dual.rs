@@ -63,7 +63,9 @@ impl Scalar for f64 {
         f64::abs(self)
     }
     fn hypot(self, other: f64) -> f64 {
-        f64::hypot(self, other)
+        // The plain formula: the arguments here are far from overflow, and libm's
+        // careful hypot costs several times as much.
+        (self * self + other * other).sqrt()
     }
     fn atan2(self, x: f64) -> f64 {
         f64::atan2(self, x)

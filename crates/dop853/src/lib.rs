@@ -199,20 +199,40 @@ impl Dop853 {
                 });
             }
 
-            // Stages 2..12.
-            for s in 1..12 {
-                let mut ys = *y;
-                for i in 0..N {
-                    let mut acc = 0.0;
-                    for (j, kj) in k.iter().enumerate().take(s) {
-                        acc += A[s][j] * kj[i];
+            // Stages 2..12, one block per stage so that each stage's row of the tableau
+            // is a constant: the zero coefficients (a third of them) and their products
+            // fold away at compile time.
+            macro_rules! stage {
+                ($s:literal) => {{
+                    let mut acc = [0.0; N];
+                    for (j, kj) in k.iter().enumerate().take($s) {
+                        let a = A[$s][j];
+                        if a != 0.0 {
+                            for i in 0..N {
+                                acc[i] += a * kj[i];
+                            }
+                        }
                     }
-                    ys[i] += h * acc;
-                }
-                let mut ks = [0.0; N];
-                sys.rhs(*t + C[s] * h, &ys, &mut ks);
-                k[s] = ks;
+                    let mut ys = *y;
+                    for i in 0..N {
+                        ys[i] += h * acc[i];
+                    }
+                    let mut ks = [0.0; N];
+                    sys.rhs(*t + C[$s] * h, &ys, &mut ks);
+                    k[$s] = ks;
+                }};
             }
+            stage!(1);
+            stage!(2);
+            stage!(3);
+            stage!(4);
+            stage!(5);
+            stage!(6);
+            stage!(7);
+            stage!(8);
+            stage!(9);
+            stage!(10);
+            stage!(11);
             self.stats.rhs_evals += 11;
             let mut y_new = *y;
             let mut err5 = [0.0; N];

@@ -446,6 +446,17 @@ fn generate(
         writeln!(w, "    pub const {}: u32 = {};", v.name, v.vr).unwrap();
     }
     writeln!(w, "}}").unwrap();
+    let outputs: Vec<u32> = vars
+        .iter()
+        .filter(|v| v.causality == "output")
+        .map(|v| v.vr)
+        .collect();
+    writeln!(
+        w,
+        "/// Value references of the outputs, in ModelVariables order."
+    )
+    .unwrap();
+    writeln!(w, "pub const OUTPUTS: &[u32] = &{outputs:?};").unwrap();
 
     let reals: Vec<&Var> = vars.iter().filter(|v| v.kind == "Real").collect();
     let ints: Vec<&Var> = vars

@@ -554,12 +554,12 @@ impl<M: Model> Instance<M> {
             self.time = t_end;
         }
         self.last_successful_time = self.time;
-        if self.logger.enabled("logSolver") {
+        if self.logger.enabled(logger::SOLVER) {
             let mut line = String::new();
             let _ = self.model.step_log(&mut line);
             self.logger.log(
                 fmi_sys::fmi2::fmi2Status_fmi2OK,
-                "logSolver",
+                logger::SOLVER,
                 format_args!("t = {}: {line}", self.time),
             );
         }

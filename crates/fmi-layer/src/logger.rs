@@ -17,6 +17,8 @@ pub const WARNING: &str = "logStatusWarning";
 pub const CALLS: &str = "logCalls";
 /// Enables every category.
 pub const ALL: &str = "logAll";
+/// Solver statistics after each step ([`crate::Model::step_log`]), if a model declares it.
+pub const SOLVER: &str = "logSolver";
 
 /// Where log messages go, and which categories are on.
 pub struct Logger {
@@ -25,6 +27,11 @@ pub struct Logger {
     instance_name: CString,
     categories: &'static [&'static str],
     enabled: u64,
+    /// Bits of the categories checked on every call or step (0 when not declared), so
+    /// that the hot path needs no search by name.
+    all_bit: u64,
+    calls_bit: u64,
+    solver_bit: u64,
 }
 
 impl Logger {
@@ -38,12 +45,21 @@ impl Logger {
         logging_on: bool,
     ) -> Logger {
         assert!(categories.len() <= 64, "at most 64 log categories");
+        let bit = |name: &str| {
+            categories
+                .iter()
+                .position(|c| *c == name)
+                .map_or(0, |i| 1u64 << i)
+        };
         let mut l = Logger {
             callback,
             environment,
             instance_name,
             categories,
             enabled: 0,
+            all_bit: bit(ALL),
+            calls_bit: bit(CALLS),
+            solver_bit: bit(SOLVER),
         };
         if logging_on {
             l.enabled = u64::MAX;
@@ -66,8 +82,15 @@ impl Logger {
         if self.callback.is_none() {
             return false;
         }
-        let on = |n: &str| self.index(n).is_some_and(|i| self.enabled & (1 << i) != 0);
-        on(category) || on(ALL)
+        if self.enabled & self.all_bit != 0 {
+            return true;
+        }
+        let bit = match category {
+            CALLS => self.calls_bit,
+            SOLVER => self.solver_bit,
+            _ => self.index(category).map_or(0, |i| 1 << i),
+        };
+        self.enabled & bit != 0
     }
 
     /// fmi2SetDebugLogging: with no categories, all are switched; otherwise each named one.
