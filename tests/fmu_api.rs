@@ -57,9 +57,9 @@ fn fmu_state_restore_reproduces_the_run_bit_for_bit() {
     let b = f.run(300, H, 200);
     assert_eq!(bits(&a), bits(&b));
     // Overwriting an existing state object works too.
-    let mut s2 = s;
+    let mut s2 = s.0;
     assert_eq!(unsafe { fmu::fmi2GetFMUstate(f.c, &mut s2) }, OK);
-    assert_eq!(s2, s);
+    assert_eq!(s2, s.0);
     f.free_state(s);
 }
 

@@ -104,6 +104,8 @@ pub struct LogLine {
     pub category: String,
     /// The message, formatted.
     pub message: String,
+    /// The instance name the FMU passed.
+    pub instance: String,
 }
 
 /// What the logger collects, reached through componentEnvironment.
@@ -118,7 +120,7 @@ struct Env {
 /// importers need: componentEnvironment passed back, a category, the `"%s"` format.
 unsafe extern "C" fn logger(
     env: fmi2ComponentEnvironment,
-    _instance: fmi2String,
+    instance: fmi2String,
     status: fmi2Status,
     category: fmi2String,
     message: fmi2String,
@@ -133,6 +135,7 @@ unsafe extern "C" fn logger(
         status,
         category: text(category),
         message: text(arg),
+        instance: text(instance),
     });
 }
 
@@ -188,9 +191,15 @@ unsafe impl Send for Fmu {}
 impl Fmu {
     /// Instantiates a Co-Simulation instance with a logger; `None` when refused.
     pub fn try_new(api: Api, name: &str, guid: &str) -> Option<Fmu> {
+        Fmu::try_new_with(api, name, guid, true)
+    }
+
+    /// Instantiates with or without a logger callback (a NULL logger is allowed by the
+    /// standard and must not crash the FMU); `None` when refused.
+    pub fn try_new_with(api: Api, name: &str, guid: &str, with_logger: bool) -> Option<Fmu> {
         let env = Box::new(Env::default());
         let callbacks = Box::new(fmi2CallbackFunctions {
-            logger: logger_fn(),
+            logger: if with_logger { logger_fn() } else { None },
             allocateMemory: None,
             freeMemory: None,
             stepFinished: None,
@@ -225,6 +234,11 @@ impl Fmu {
     /// Everything logged so far.
     pub fn logs(&self) -> Vec<LogLine> {
         self.env.lines.lock().unwrap().clone()
+    }
+
+    /// Forgets what was logged so far.
+    pub fn clear_logs(&self) {
+        self.env.lines.lock().unwrap().clear();
     }
 
     /// The last message logged ("" if none).
