@@ -1,34 +1,18 @@
-//! fmi2DoStep allocates nothing on the heap: a counting global allocator watches a
-//! long run through resonance (with outputs read and the input changed every step,
-//! as a master does).
+//! fmi2DoStep allocates nothing on the heap, under every solver: the testkit's counting
+//! allocator watches this thread through long runs (with outputs read, and the input
+//! and its derivative changed every step, as a master does).
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::*;
+use fmi_testkit::checks::{watched, Counting};
 use wheelset_bogie::wheelset::variables::{solver, vr};
 
-struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
 #[global_allocator]
-static A: Counting = Counting;
+static A: Counting = Counting(&ALLOCATIONS);
 
 #[test]
 fn do_step_does_not_allocate() {
@@ -43,28 +27,42 @@ fn do_step_does_not_allocate() {
         // Warm up (first step picks the initial step size), then count.
         assert_eq!(f.step(0.0, 0.001), OK);
         let before = ALLOCATIONS.load(Ordering::SeqCst);
-        for k in 1..5_000 {
-            let t = k as f64 * 0.005;
-            let m = [1500.0 + (k % 7) as f64];
-            let s = unsafe { wheelset_bogie::fmi2SetReal(f.c, [vr::M].as_ptr(), 1, m.as_ptr()) };
-            assert_eq!(s, OK);
-            assert_eq!(f.step(t - 0.004, 0.005), OK, "{name}: {}", f.last_error());
-            let s = unsafe {
-                wheelset_bogie::fmi2GetReal(f.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
-            };
-            assert_eq!(s, OK);
-            total_steps += 1;
-        }
+        watched(|| {
+            for k in 1..5_000 {
+                let t = k as f64 * 0.005;
+                let m = [1500.0 + (k % 7) as f64];
+                let s =
+                    unsafe { wheelset_bogie::fmi2SetReal(f.c, [vr::M].as_ptr(), 1, m.as_ptr()) };
+                assert_eq!(s, OK);
+                let rate = [10.0 * (k % 3) as f64];
+                let s = unsafe {
+                    wheelset_bogie::fmi2SetRealInputDerivatives(
+                        f.c,
+                        [vr::M].as_ptr(),
+                        1,
+                        [1].as_ptr(),
+                        rate.as_ptr(),
+                    )
+                };
+                assert_eq!(s, OK);
+                assert_eq!(f.step(t - 0.004, 0.005), OK);
+                let s = unsafe {
+                    wheelset_bogie::fmi2GetReal(f.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
+                };
+                assert_eq!(s, OK);
+                total_steps += 1;
+            }
+        });
         let n = ALLOCATIONS.load(Ordering::SeqCst) - before;
         eprintln!("{name}: {n} allocations");
         allocations += n;
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
     assert_eq!(
         allocations, 0,
         "{allocations} allocations in {total_steps} steps"
     );
     // The counter does count: an allocation shows up.
-    let v = vec![1u8; 16];
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > after, "{v:?}");
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let v = watched(|| vec![1u8; 16]);
+    assert!(ALLOCATIONS.load(Ordering::SeqCst) > before, "{v:?}");
 }

@@ -368,46 +368,69 @@ pub fn do_step_allocates_nothing(s: &Subject, allocations: &AtomicUsize) {
     let mut values = s.excitation.to_vec();
     let mut out = vec![0.0; s.outputs.len()];
     let before = allocations.load(Ordering::SeqCst);
-    for k in 1..3000 {
-        values[0] = s.excitation[0] * (1.0 + 1e-3 * (k % 7) as f64);
-        unsafe {
-            let c = f.c;
-            let a = f.api;
-            (a.set_real.unwrap())(c, s.inputs.as_ptr(), s.inputs.len(), values.as_ptr());
-            (a.set_real_input_derivatives.unwrap())(
-                c,
-                s.inputs.as_ptr(),
-                s.inputs.len(),
-                orders.as_ptr(),
-                s.rates.as_ptr(),
-            );
-            assert_eq!((a.do_step.unwrap())(c, k as f64 * s.h, s.h, 1), OK);
-            (a.get_real.unwrap())(c, s.outputs.as_ptr(), s.outputs.len(), out.as_mut_ptr());
+    watched(|| {
+        for k in 1..3000 {
+            values[0] = s.excitation[0] * (1.0 + 1e-3 * (k % 7) as f64);
+            unsafe {
+                let c = f.c;
+                let a = f.api;
+                (a.set_real.unwrap())(c, s.inputs.as_ptr(), s.inputs.len(), values.as_ptr());
+                (a.set_real_input_derivatives.unwrap())(
+                    c,
+                    s.inputs.as_ptr(),
+                    s.inputs.len(),
+                    orders.as_ptr(),
+                    s.rates.as_ptr(),
+                );
+                assert_eq!((a.do_step.unwrap())(c, k as f64 * s.h, s.h, 1), OK);
+                (a.get_real.unwrap())(c, s.outputs.as_ptr(), s.outputs.len(), out.as_mut_ptr());
+            }
         }
-    }
+    });
     let n = allocations.load(Ordering::SeqCst) - before;
     assert_eq!(n, 0, "{n} heap allocations in 3000 communication steps");
-    let v = vec![1u8; 16];
+    let v = watched(|| vec![1u8; 16]);
     assert!(
         allocations.load(Ordering::SeqCst) > before,
         "the counter counts: {v:?}"
     );
 }
 
-/// A global allocator that counts allocations: `#[global_allocator] static A: Counting =
-/// Counting(&COUNTER);` in a test binary.
+/// A global allocator that counts the allocations made on threads while they are
+/// [`watched`]: `#[global_allocator] static A: Counting = Counting(&COUNTER);` in a test
+/// binary. Only the watched thread counts, so the test harness's own threads (printing,
+/// bookkeeping, at any moment under load) cannot make the count flaky.
 pub struct Counting(pub &'static AtomicUsize);
+
+thread_local! {
+    static WATCHED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f` with the calling thread's allocations counted by [`Counting`].
+pub fn watched<R>(f: impl FnOnce() -> R) -> R {
+    WATCHED.with(|w| w.set(true));
+    let r = f();
+    WATCHED.with(|w| w.set(false));
+    r
+}
+
+fn count(counter: &AtomicUsize) {
+    // try_with: no panic if an allocation happens while the thread's locals are torn down.
+    if WATCHED.try_with(|w| w.get()).unwrap_or(false) {
+        counter.fetch_add(1, Ordering::SeqCst);
+    }
+}
 
 unsafe impl std::alloc::GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: std::alloc::Layout) -> *mut u8 {
-        self.0.fetch_add(1, Ordering::SeqCst);
+        count(self.0);
         unsafe { std::alloc::System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: std::alloc::Layout) {
         unsafe { std::alloc::System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: std::alloc::Layout, n: usize) -> *mut u8 {
-        self.0.fetch_add(1, Ordering::SeqCst);
+        count(self.0);
         unsafe { std::alloc::System.realloc(p, l, n) }
     }
 }

@@ -1,6 +1,6 @@
 //! fmi2DoStep allocates nothing on the heap (inputs, input derivatives and outputs
-//! exchanged every step, as a master does). A test binary of its own: the counting
-//! allocator sees every thread.
+//! exchanged every step, as a master does). A test binary of its own, for its global
+//! allocator (which counts only the watched thread).
 
 use std::sync::atomic::AtomicUsize;
 
