@@ -67,9 +67,10 @@ fn main() -> ExitCode {
         Some("fmu") => fmus().map(|ps| ps.iter().for_each(|p| println!("{}", p.display()))),
         Some("demo") => demo(&args[1..]),
         Some("bench") => bench(),
+        Some("coupled") => coupled(&args[1..]),
         Some("test") => test(),
         Some("prereqs") => prerequisites(),
-        _ => Err("usage: cargo xtask <fmu|demo|bench|test|prereqs>\n  fmu    build and package target/fmu/{TractionDrive,TractionControl,WheelsetBogie}.fmu\n  demo   build, simulate, write the report results/index.html (plots, CSV) and print a summary\n  bench  time the FMU through the C ABI, scipy and fmpy; print one table\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang and the Python environment only".into()),
+        _ => Err("usage: cargo xtask <fmu|demo|coupled|bench|test|prereqs>\n  fmu    build and package target/fmu/{TractionDrive,TractionControl,WheelsetBogie}.fmu\n  demo   build, simulate, write the report results/index.html (plots, CSV) and print a summary\n  coupled  the coupled system (wheelset + drive + controller): run-up scenario and convergence table\n  bench  time the FMU through the C ABI, scipy and fmpy; print one table\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang and the Python environment only".into()),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
@@ -463,6 +464,25 @@ fn demo(args: &[String]) -> Result {
         .arg(&out)
         .arg("--docs")
         .arg(root().join("docs"))
+        .args(args))
+}
+
+/// The coupled system through the scripted fmpy master (`python/coupled.py`): the run-up
+/// through the GPE resonance with and without GPE, and the coupling error against H.
+/// Extra arguments go to the script (`--help` lists them).
+fn coupled(args: &[String]) -> Result {
+    ensure_venv()?;
+    let fmu = fmu()?;
+    let dir = fmu.parent().ok_or("the FMU has no directory")?;
+    let args: Vec<&str> = if args.is_empty() {
+        vec!["--scenario", "--convergence"]
+    } else {
+        args.iter().map(String::as_str).collect()
+    };
+    run(Command::new(python())
+        .arg(root().join("python").join("coupled.py"))
+        .arg("--fmu-dir")
+        .arg(dir)
         .args(args))
 }
 
