@@ -149,13 +149,6 @@ fn decode_ode<const N: usize>(d: &mut Decoder) -> Result<([f64; N], Dop853), Dec
 
 impl Model for WheelsetBogie {
     type Variables = Variables;
-    const MODEL_IDENTIFIER: &'static str = variables::MODEL_IDENTIFIER;
-    const GUID: &'static str = variables::GUID;
-    const LOG_CATEGORIES: &'static [&'static str] = variables::LOG_CATEGORIES;
-    const DEFAULT_TOLERANCE: f64 = variables::DEFAULT_TOLERANCE;
-    const CAN_INTERPOLATE_INPUTS: bool = variables::CAN_INTERPOLATE_INPUTS;
-    const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = variables::MAX_OUTPUT_DERIVATIVE_ORDER;
-    const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = variables::PROVIDES_DIRECTIONAL_DERIVATIVE;
 
     fn new() -> Self {
         let v = Variables::default();

@@ -510,6 +510,17 @@ fn generate(
 
     writeln!(w, "impl VariableStore for Variables {{").unwrap();
     writeln!(w, "    const VARIABLES: &'static [VarInfo] = VARIABLES;").unwrap();
+    for (name, ty) in [
+        ("MODEL_IDENTIFIER", "&'static str"),
+        ("GUID", "&'static str"),
+        ("LOG_CATEGORIES", "&'static [&'static str]"),
+        ("DEFAULT_TOLERANCE", "f64"),
+        ("CAN_INTERPOLATE_INPUTS", "bool"),
+        ("MAX_OUTPUT_DERIVATIVE_ORDER", "u32"),
+        ("PROVIDES_DIRECTIONAL_DERIVATIVE", "bool"),
+    ] {
+        writeln!(w, "    const {name}: {ty} = {name};").unwrap();
+    }
     writeln!(
         w,
         "    fn lookup(base_type: BaseType, vr: u32) -> Option<&'static VarInfo> {{"

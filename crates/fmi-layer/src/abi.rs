@@ -1374,6 +1374,14 @@ mod tests {
     struct NoVariables;
     impl VariableStore for NoVariables {
         const VARIABLES: &'static [VarInfo] = &[];
+        const MODEL_IDENTIFIER: &'static str = "Panicking";
+        const GUID: &'static str = "{panicking}";
+        const LOG_CATEGORIES: &'static [&'static str] =
+            &["logStatusError", "logStatusWarning", "logCalls", "logAll"];
+        const DEFAULT_TOLERANCE: f64 = 1e-6;
+        const CAN_INTERPOLATE_INPUTS: bool = false;
+        const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = 0;
+        const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = false;
         fn lookup(_: BaseType, _: u32) -> Option<&'static VarInfo> {
             None
         }
@@ -1400,11 +1408,6 @@ mod tests {
     struct Panicking(NoVariables);
     impl Model for Panicking {
         type Variables = NoVariables;
-        const MODEL_IDENTIFIER: &'static str = "Panicking";
-        const GUID: &'static str = "{panicking}";
-        const LOG_CATEGORIES: &'static [&'static str] =
-            &["logStatusError", "logStatusWarning", "logCalls", "logAll"];
-        const DEFAULT_TOLERANCE: f64 = 1e-6;
         fn new() -> Self {
             Panicking(NoVariables)
         }

@@ -41,22 +41,24 @@ pub struct StepFailure {
 pub trait Model: Clone + Send + 'static {
     /// The generated variable table and values.
     type Variables: VariableStore;
+    // What the description declares, from the generated table: a model cannot declare
+    // a capability or a GUID other than its modelDescription's.
     /// modelIdentifier.
-    const MODEL_IDENTIFIER: &'static str;
+    const MODEL_IDENTIFIER: &'static str = Self::Variables::MODEL_IDENTIFIER;
     /// GUID of the model description.
-    const GUID: &'static str;
+    const GUID: &'static str = Self::Variables::GUID;
     /// LogCategories; must include logStatusError, logStatusWarning, logCalls, logAll.
-    const LOG_CATEGORIES: &'static [&'static str];
+    const LOG_CATEGORIES: &'static [&'static str] = Self::Variables::LOG_CATEGORIES;
     /// DefaultExperiment tolerance, used when fmi2SetupExperiment defines none.
-    const DEFAULT_TOLERANCE: f64;
+    const DEFAULT_TOLERANCE: f64 = Self::Variables::DEFAULT_TOLERANCE;
     /// CoSimulation canInterpolateInputs: [`Model::set_input_derivative`] is provided.
-    const CAN_INTERPOLATE_INPUTS: bool = false;
+    const CAN_INTERPOLATE_INPUTS: bool = Self::Variables::CAN_INTERPOLATE_INPUTS;
     /// CoSimulation maxOutputDerivativeOrder: [`Model::output_derivative`] answers the
     /// orders 1 to this.
-    const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = 0;
+    const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = Self::Variables::MAX_OUTPUT_DERIVATIVE_ORDER;
     /// CoSimulation providesDirectionalDerivative: [`Model::partial_derivative`] is
     /// provided.
-    const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = false;
+    const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = Self::Variables::PROVIDES_DIRECTIONAL_DERIVATIVE;
 
     /// A model holding the start values.
     fn new() -> Self;

@@ -133,6 +133,20 @@ impl VarInfo {
 pub trait VariableStore: Copy + Default {
     /// Every variable, in ModelVariables order.
     const VARIABLES: &'static [VarInfo];
+    /// modelIdentifier.
+    const MODEL_IDENTIFIER: &'static str;
+    /// GUID of the model description.
+    const GUID: &'static str;
+    /// LogCategories; must include logStatusError, logStatusWarning, logCalls, logAll.
+    const LOG_CATEGORIES: &'static [&'static str];
+    /// DefaultExperiment tolerance, used when fmi2SetupExperiment defines none.
+    const DEFAULT_TOLERANCE: f64;
+    /// CoSimulation canInterpolateInputs.
+    const CAN_INTERPOLATE_INPUTS: bool;
+    /// CoSimulation maxOutputDerivativeOrder.
+    const MAX_OUTPUT_DERIVATIVE_ORDER: u32;
+    /// CoSimulation providesDirectionalDerivative.
+    const PROVIDES_DIRECTIONAL_DERIVATIVE: bool;
     /// The variable of this base type and value reference, if any.
     fn lookup(base_type: BaseType, vr: u32) -> Option<&'static VarInfo>;
     /// Current value of a Real variable.

@@ -66,13 +66,6 @@ impl TractionControl {
 
 impl Model for TractionControl {
     type Variables = Variables;
-    const MODEL_IDENTIFIER: &'static str = variables::MODEL_IDENTIFIER;
-    const GUID: &'static str = variables::GUID;
-    const LOG_CATEGORIES: &'static [&'static str] = variables::LOG_CATEGORIES;
-    const DEFAULT_TOLERANCE: f64 = variables::DEFAULT_TOLERANCE;
-    const CAN_INTERPOLATE_INPUTS: bool = variables::CAN_INTERPOLATE_INPUTS;
-    const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = variables::MAX_OUTPUT_DERIVATIVE_ORDER;
-    const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = variables::PROVIDES_DIRECTIONAL_DERIVATIVE;
 
     fn new() -> Self {
         let v = Variables::default();
