@@ -121,30 +121,14 @@ impl WheelsetBogie {
 }
 
 fn encode_ode<const N: usize>(e: &mut Encoder, y: &[f64; N], ig: &Dop853) {
-    for &yi in y {
-        e.f64(yi);
-    }
-    e.f64(ig.h);
-    e.u64(ig.stats.steps);
-    e.u64(ig.stats.rejected);
-    e.u64(ig.stats.rhs_evals);
+    e.f64s(y);
+    e.u64s(&ig.to_words());
 }
 
 fn decode_ode<const N: usize>(d: &mut Decoder) -> Result<([f64; N], Dop853), DecodeError> {
-    let mut y = [0.0; N];
-    for yi in &mut y {
-        *yi = d.f64("solver state")?;
-    }
-    let h = d.f64("step size")?;
-    if h < 0.0 {
-        return Err(DecodeError::Invalid(format!("step size {h}")));
-    }
-    let stats = Stats {
-        steps: d.u64()?,
-        rejected: d.u64()?,
-        rhs_evals: d.u64()?,
-    };
-    Ok((y, Dop853 { h, stats }))
+    let y = d.f64s("solver state")?;
+    let ig = Dop853::from_words(d.u64s()?).map_err(DecodeError::Invalid)?;
+    Ok((y, ig))
 }
 
 impl Model for WheelsetBogie {

@@ -98,6 +98,32 @@ pub struct Dop853 {
     pub stats: Stats,
 }
 
+impl Dop853 {
+    /// The memory as four words (step size bits, then steps, rejected, right-hand-side
+    /// evaluations), for serialized FMU states.
+    pub fn to_words(&self) -> [u64; 4] {
+        let s = self.stats;
+        [self.h.to_bits(), s.steps, s.rejected, s.rhs_evals]
+    }
+
+    /// Reads back [`Dop853::to_words`], refusing a step size that is negative or not
+    /// finite.
+    pub fn from_words(w: [u64; 4]) -> Result<Dop853, String> {
+        let h = f64::from_bits(w[0]);
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(format!("step size {h}"));
+        }
+        Ok(Dop853 {
+            h,
+            stats: Stats {
+                steps: w[1],
+                rejected: w[2],
+                rhs_evals: w[3],
+            },
+        })
+    }
+}
+
 fn weights<const N: usize>(tol: &Tolerance<N>, y: &[f64; N], y_new: &[f64; N]) -> [f64; N] {
     let mut w = [0.0; N];
     for i in 0..N {

@@ -83,6 +83,18 @@ impl Encoder {
     pub fn u64(&mut self, v: u64) {
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
+    /// Appends reals.
+    pub fn f64s(&mut self, v: &[f64]) {
+        for &x in v {
+            self.f64(x);
+        }
+    }
+    /// Appends 64-bit unsigned integers.
+    pub fn u64s(&mut self, v: &[u64]) {
+        for &x in v {
+            self.u64(x);
+        }
+    }
     /// Appends a byte.
     pub fn u8(&mut self, v: u8) {
         self.buf.push(v);
@@ -180,6 +192,22 @@ impl<'a> Decoder<'a> {
         } else {
             Err(DecodeError::NonFinite(name))
         }
+    }
+    /// Reads `N` finite reals (what [`Encoder::f64s`] wrote).
+    pub fn f64s<const N: usize>(&mut self, name: &'static str) -> Result<[f64; N], DecodeError> {
+        let mut out = [0.0; N];
+        for x in &mut out {
+            *x = self.f64(name)?;
+        }
+        Ok(out)
+    }
+    /// Reads `N` 64-bit unsigned integers (what [`Encoder::u64s`] wrote).
+    pub fn u64s<const N: usize>(&mut self) -> Result<[u64; N], DecodeError> {
+        let mut out = [0; N];
+        for x in &mut out {
+            *x = self.u64()?;
+        }
+        Ok(out)
     }
     /// Reads an optional finite real.
     pub fn opt_f64(&mut self, name: &'static str) -> Result<Option<f64>, DecodeError> {

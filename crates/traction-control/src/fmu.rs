@@ -186,14 +186,8 @@ impl Model for TractionControl {
         e.f64(self.rtol);
         e.f64(self.t);
         e.f64(self.v_meas_rate);
-        for &y in &self.controller.y {
-            e.f64(y);
-        }
-        let ig = &self.controller.integrator;
-        e.f64(ig.h);
-        e.u64(ig.stats.steps);
-        e.u64(ig.stats.rejected);
-        e.u64(ig.stats.rhs_evals);
+        e.f64s(&self.controller.y);
+        e.u64s(&self.controller.integrator.to_words());
     }
 
     fn decode(d: &mut Decoder) -> Result<Self, DecodeError> {
@@ -204,25 +198,14 @@ impl Model for TractionControl {
         }
         let t = d.f64("time")?;
         let v_meas_rate = d.f64("d(v_meas)/dt")?;
-        let y = [d.f64("integral part")?, d.f64("torque command")?];
-        let h = d.f64("step size")?;
-        if h < 0.0 {
-            return Err(DecodeError::Invalid(format!("step size {h}")));
-        }
-        let stats = Stats {
-            steps: d.u64()?,
-            rejected: d.u64()?,
-            rhs_evals: d.u64()?,
-        };
+        let y = d.f64s("integral part and torque command")?;
+        let integrator = Dop853::from_words(d.u64s()?).map_err(DecodeError::Invalid)?;
         Ok(TractionControl {
             v,
             rtol,
             t,
             v_meas_rate,
-            controller: Controller {
-                y,
-                integrator: Dop853 { h, stats },
-            },
+            controller: Controller { y, integrator },
         })
     }
 }

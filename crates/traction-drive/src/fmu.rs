@@ -203,14 +203,8 @@ impl Model for TractionDrive {
         e.f64(self.rtol);
         e.f64(self.torque_rate);
         e.f64(self.wheel_speed_rate);
-        for &y in &self.drive.y {
-            e.f64(y);
-        }
-        let ig = &self.drive.integrator;
-        e.f64(ig.h);
-        e.u64(ig.stats.steps);
-        e.u64(ig.stats.rejected);
-        e.u64(ig.stats.rhs_evals);
+        e.f64s(&self.drive.y);
+        e.u64s(&self.drive.integrator.to_words());
     }
 
     fn decode(d: &mut Decoder) -> Result<Self, DecodeError> {
@@ -221,25 +215,14 @@ impl Model for TractionDrive {
         }
         let torque_rate = d.f64("dT_cmd/dt")?;
         let wheel_speed_rate = d.f64("d(wheel_speed)/dt")?;
-        let y = [d.f64("motor speed")?, d.f64("twist")?];
-        let h = d.f64("step size")?;
-        if h < 0.0 {
-            return Err(DecodeError::Invalid(format!("step size {h}")));
-        }
-        let stats = Stats {
-            steps: d.u64()?,
-            rejected: d.u64()?,
-            rhs_evals: d.u64()?,
-        };
+        let y = d.f64s("motor speed and twist")?;
+        let integrator = Dop853::from_words(d.u64s()?).map_err(DecodeError::Invalid)?;
         Ok(TractionDrive {
             v,
             rtol,
             torque_rate,
             wheel_speed_rate,
-            drive: Drive {
-                y,
-                integrator: Dop853 { h, stats },
-            },
+            drive: Drive { y, integrator },
         })
     }
 }
