@@ -91,26 +91,18 @@ pub struct Outputs<S = f64> {
 }
 
 impl Outputs<Dual> {
-    /// The values.
-    pub fn values(&self) -> Outputs {
-        self.map(|s| s.re)
-    }
-
-    /// The derivatives.
+    /// The derivatives (the dual parts).
     pub fn derivatives(&self) -> Outputs {
-        self.map(|s| s.du)
-    }
-
-    fn map(&self, f: impl Fn(Dual) -> f64) -> Outputs {
+        let d = |s: Dual| s.du;
         Outputs {
-            x: f(self.x),
-            x_dot: f(self.x_dot),
-            f: f(self.f),
-            x1: f(self.x1),
-            v1: f(self.v1),
-            x2: f(self.x2),
-            v2: f(self.v2),
-            wheel_speed: f(self.wheel_speed),
+            x: d(self.x),
+            x_dot: d(self.x_dot),
+            f: d(self.f),
+            x1: d(self.x1),
+            v1: d(self.v1),
+            x2: d(self.x2),
+            v2: d(self.v2),
+            wheel_speed: d(self.wheel_speed),
         }
     }
 }

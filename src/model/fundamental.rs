@@ -111,11 +111,6 @@ impl FundamentalMotion {
         self.y[0]
     }
 
-    /// Centre-of-mass position s \[m\].
-    pub fn position(&self) -> f64 {
-        self.y[1]
-    }
-
     /// Work counters.
     pub fn stats(&self) -> Stats {
         self.integrator.stats
