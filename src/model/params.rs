@@ -141,44 +141,10 @@ impl Params {
     }
 }
 
-/// The driving torque over a communication step, linear in time (an importer's input
-/// derivative; rate 0 holds it): M(t) = value + rate·(t − t0).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Torque {
-    /// M(t0) [N m].
-    pub value: f64,
-    /// dM/dt [N m/s].
-    pub rate: f64,
-    /// Where `value` holds [s].
-    pub t0: f64,
-}
-
-impl Torque {
-    /// A torque held at `value`.
-    pub fn constant(value: f64) -> Self {
-        Torque {
-            value,
-            rate: 0.0,
-            t0: 0.0,
-        }
-    }
-
-    /// M(t).
-    #[inline]
-    pub fn at(&self, t: f64) -> f64 {
-        if self.rate == 0.0 {
-            self.value
-        } else {
-            self.value + self.rate * (t - self.t0)
-        }
-    }
-}
-
-impl From<f64> for Torque {
-    fn from(value: f64) -> Self {
-        Torque::constant(value)
-    }
-}
+/// The driving torque over a communication step: held, or linear in time with the
+/// importer's input derivative, M(t) = value + rate·(t − t0) (the integrator crate's
+/// [`dop853::Ramp`], shared with the other models' inputs).
+pub type Torque = dop853::Ramp;
 
 /// Initial state: both bodies at speed v0 (the wheelset at v0 + ẋ0), relative
 /// displacement x0, wheel angle φ0 (x2(0) = R φ0, x1(0) = x2(0) − x0).

@@ -18,6 +18,47 @@ pub trait OdeSystem<const N: usize> {
     fn rhs(&self, t: f64, y: &[f64; N], dy: &mut [f64; N]);
 }
 
+/// An input of the system over an integration interval, linear in time (an importer's
+/// input value and first derivative at the interval's start; rate 0 holds it):
+/// u(t) = value + rate·(t − t0). Shared by the models so that each right-hand side reads
+/// its inputs the same way.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Ramp {
+    /// u(t0).
+    pub value: f64,
+    /// du/dt over the interval.
+    pub rate: f64,
+    /// Where `value` holds.
+    pub t0: f64,
+}
+
+impl Ramp {
+    /// An input held at `value`.
+    pub fn constant(value: f64) -> Self {
+        Ramp {
+            value,
+            rate: 0.0,
+            t0: 0.0,
+        }
+    }
+
+    /// u(t).
+    #[inline]
+    pub fn at(&self, t: f64) -> f64 {
+        if self.rate == 0.0 {
+            self.value
+        } else {
+            self.value + self.rate * (t - self.t0)
+        }
+    }
+}
+
+impl From<f64> for Ramp {
+    fn from(value: f64) -> Self {
+        Ramp::constant(value)
+    }
+}
+
 /// Counters of the work done, for benchmarks and the logSolver category.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Stats {

@@ -54,6 +54,39 @@ pub struct Api {
     pub get_boolean_status: fmi2GetBooleanStatusTYPE,
 }
 
+/// The model-independent conformance checks of [`checks`] as `#[test]` functions, for a
+/// [`checks::Subject`] constant: `fmi_testkit::conformance_tests!(S);` in a model's test
+/// file. The derivative checks take model-specific tolerances and stay explicit.
+#[macro_export]
+macro_rules! conformance_tests {
+    ($subject:path) => {
+        #[test]
+        fn instantiation() {
+            $crate::checks::instantiation(&$subject);
+        }
+        #[test]
+        fn state_machine() {
+            $crate::checks::state_machine(&$subject);
+        }
+        #[test]
+        fn refused_calls_change_nothing() {
+            $crate::checks::refused_calls_change_nothing(&$subject);
+        }
+        #[test]
+        fn fmu_state_round_trip_bit_for_bit() {
+            $crate::checks::fmu_state_round_trip(&$subject);
+        }
+        #[test]
+        fn reset_reproduces_a_fresh_run() {
+            $crate::checks::reset_reproduces_a_fresh_run(&$subject);
+        }
+        #[test]
+        fn instances_are_independent_across_threads() {
+            $crate::checks::instances_are_independent_across_threads(&$subject);
+        }
+    };
+}
+
 /// The [`Api`] of a model crate that called `fmi_layer::export_fmi2!`:
 /// `fmi_testkit::api!(traction_drive)`.
 #[macro_export]

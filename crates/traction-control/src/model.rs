@@ -130,23 +130,8 @@ impl Params {
     }
 }
 
-/// The measured speed over a step: v(t) = value + rate·(t − t0).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Ramp {
-    /// Value at `t0`.
-    pub value: f64,
-    /// Time derivative over the step.
-    pub rate: f64,
-    /// Start of the step.
-    pub t0: f64,
-}
-
-impl Ramp {
-    /// The value at `t`.
-    pub fn at(&self, t: f64) -> f64 {
-        self.value + self.rate * (t - self.t0)
-    }
-}
+/// An input over a step (the integrator crate's, shared by the models).
+pub use dop853::Ramp;
 
 /// The equations over one step.
 pub struct Equations<'a> {

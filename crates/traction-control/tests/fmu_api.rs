@@ -18,35 +18,7 @@ const S: Subject = Subject {
     rates: &[0.2],
 };
 
-#[test]
-fn instantiation() {
-    checks::instantiation(&S);
-}
-
-#[test]
-fn state_machine() {
-    checks::state_machine(&S);
-}
-
-#[test]
-fn refused_calls_change_nothing() {
-    checks::refused_calls_change_nothing(&S);
-}
-
-#[test]
-fn fmu_state_round_trip_bit_for_bit() {
-    checks::fmu_state_round_trip(&S);
-}
-
-#[test]
-fn reset_reproduces_a_fresh_run() {
-    checks::reset_reproduces_a_fresh_run(&S);
-}
-
-#[test]
-fn instances_are_independent_across_threads() {
-    checks::instances_are_independent_across_threads(&S);
-}
+fmi_testkit::conformance_tests!(S);
 
 #[test]
 fn output_derivatives_match_finite_differences() {
