@@ -17,6 +17,7 @@
 #![warn(missing_docs)]
 
 pub mod checks;
+pub mod fuzz;
 
 use std::ffi::{c_char, c_void, CStr, CString};
 use std::sync::Mutex;
@@ -52,6 +53,28 @@ pub struct Api {
     pub do_step: fmi2DoStepTYPE,
     pub get_real_status: fmi2GetRealStatusTYPE,
     pub get_boolean_status: fmi2GetBooleanStatusTYPE,
+    // The rest of fmi2Functions.h, for the fuzz harness that calls every function
+    // (the Model Exchange ones included: a Co-Simulation FMU must refuse them).
+    pub get_types_platform: fmi2GetTypesPlatformTYPE,
+    pub get_version: fmi2GetVersionTYPE,
+    pub get_boolean: fmi2GetBooleanTYPE,
+    pub set_boolean: fmi2SetBooleanTYPE,
+    pub get_string: fmi2GetStringTYPE,
+    pub set_string: fmi2SetStringTYPE,
+    pub cancel_step: fmi2CancelStepTYPE,
+    pub get_status: fmi2GetStatusTYPE,
+    pub get_integer_status: fmi2GetIntegerStatusTYPE,
+    pub get_string_status: fmi2GetStringStatusTYPE,
+    pub enter_event_mode: fmi2EnterEventModeTYPE,
+    pub new_discrete_states: fmi2NewDiscreteStatesTYPE,
+    pub enter_continuous_time_mode: fmi2EnterContinuousTimeModeTYPE,
+    pub completed_integrator_step: fmi2CompletedIntegratorStepTYPE,
+    pub set_time: fmi2SetTimeTYPE,
+    pub set_continuous_states: fmi2SetContinuousStatesTYPE,
+    pub get_derivatives: fmi2GetDerivativesTYPE,
+    pub get_event_indicators: fmi2GetEventIndicatorsTYPE,
+    pub get_continuous_states: fmi2GetContinuousStatesTYPE,
+    pub get_nominals_of_continuous_states: fmi2GetNominalsOfContinuousStatesTYPE,
 }
 
 /// The model-independent conformance checks of [`checks`] as `#[test]` functions, for a
@@ -117,6 +140,26 @@ macro_rules! api {
             do_step: Some($krate::fmi2DoStep),
             get_real_status: Some($krate::fmi2GetRealStatus),
             get_boolean_status: Some($krate::fmi2GetBooleanStatus),
+            get_types_platform: Some($krate::fmi2GetTypesPlatform),
+            get_version: Some($krate::fmi2GetVersion),
+            get_boolean: Some($krate::fmi2GetBoolean),
+            set_boolean: Some($krate::fmi2SetBoolean),
+            get_string: Some($krate::fmi2GetString),
+            set_string: Some($krate::fmi2SetString),
+            cancel_step: Some($krate::fmi2CancelStep),
+            get_status: Some($krate::fmi2GetStatus),
+            get_integer_status: Some($krate::fmi2GetIntegerStatus),
+            get_string_status: Some($krate::fmi2GetStringStatus),
+            enter_event_mode: Some($krate::fmi2EnterEventMode),
+            new_discrete_states: Some($krate::fmi2NewDiscreteStates),
+            enter_continuous_time_mode: Some($krate::fmi2EnterContinuousTimeMode),
+            completed_integrator_step: Some($krate::fmi2CompletedIntegratorStep),
+            set_time: Some($krate::fmi2SetTime),
+            set_continuous_states: Some($krate::fmi2SetContinuousStates),
+            get_derivatives: Some($krate::fmi2GetDerivatives),
+            get_event_indicators: Some($krate::fmi2GetEventIndicators),
+            get_continuous_states: Some($krate::fmi2GetContinuousStates),
+            get_nominals_of_continuous_states: Some($krate::fmi2GetNominalsOfContinuousStates),
         }
     };
 }
@@ -256,6 +299,47 @@ impl Fmu {
             api,
             env,
             _callbacks: callbacks,
+        })
+    }
+
+    /// fmi2Instantiate with every argument chosen by the caller (`None` passes NULL;
+    /// `callbacks: false` passes a NULL callback struct), for the fuzz harness.
+    #[allow(clippy::too_many_arguments)]
+    pub fn instantiate_raw(
+        api: Api,
+        name: Option<&CStr>,
+        fmu_type: fmi2Type,
+        guid: Option<&CStr>,
+        resource_location: Option<&CStr>,
+        callbacks: bool,
+        with_logger: bool,
+        logging_on: bool,
+    ) -> Option<Fmu> {
+        let env = Box::new(Env::default());
+        let cb = Box::new(fmi2CallbackFunctions {
+            logger: if with_logger { logger_fn() } else { None },
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: &*env as *const Env as *mut c_void,
+        });
+        let p = |s: Option<&CStr>| s.map_or(std::ptr::null(), CStr::as_ptr);
+        let c = unsafe {
+            (api.instantiate.expect("instantiate"))(
+                p(name),
+                fmu_type,
+                p(guid),
+                p(resource_location),
+                if callbacks { &*cb } else { std::ptr::null() },
+                0,
+                logging_on as fmi2Boolean,
+            )
+        };
+        (!c.is_null()).then(|| Fmu {
+            c,
+            api,
+            env,
+            _callbacks: cb,
         })
     }
 
