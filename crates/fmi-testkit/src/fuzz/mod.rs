@@ -36,7 +36,6 @@
 //! - `message`: no log message prints a real in 25 or more digits, nor Rust's `Some(`.
 //! - `harness`: the harness's own assumptions (the forger understands the envelope).
 
-
 pub mod oracle;
 
 use std::ffi::{c_char, CStr};
@@ -63,6 +62,23 @@ pub struct Target {
     pub variables: &'static [VarInfo],
     /// The DefaultExperiment's step size.
     pub h: f64,
+}
+
+/// The [`Target`] of a model crate: `fmi_testkit::fuzz_target!(traction_drive,
+/// traction_drive::fmu::variables, "TractionDrive", 0.005)` (crate, its generated
+/// `variables` module, modelIdentifier, DefaultExperiment step size).
+#[macro_export]
+macro_rules! fuzz_target {
+    ($krate:ident, $vars:path, $name:literal, $h:expr) => {{
+        use $vars as vars;
+        $crate::fuzz::Target {
+            name: $name,
+            api: $crate::api!($krate),
+            guid: vars::GUID,
+            variables: vars::VARIABLES,
+            h: $h,
+        }
+    }};
 }
 
 /// Fuzz bytes read as choices; past the end every read is 0.

@@ -1,0 +1,42 @@
+//! TractionControl under the project's fuzz harness (fmi-testkit's `fuzz`) as a bounded,
+//! deterministic test: fixed-seed call sequences and mutated serialized states, the
+//! committed seed corpus and the minimized reproducers of past findings
+//! (`fuzz/corpus/control_*`, `fuzz/regressions/control_*`). `cargo xtask fuzz` runs the
+//! same harness under libFuzzer.
+
+use std::path::{Path, PathBuf};
+
+use fmi_testkit::fuzz::{self, Target};
+
+fn target() -> Target {
+    fmi_testkit::fuzz_target!(
+        traction_control,
+        traction_control::fmu::variables,
+        "TractionControl",
+        0.01
+    )
+}
+
+fn fuzz_dir() -> PathBuf {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../..")).join("fuzz")
+}
+
+#[test]
+fn seeded_call_sequences_and_mutated_states() {
+    fuzz::run_seeded(&target(), 0x5443, 300);
+}
+
+#[test]
+fn seed_corpus_and_regressions() {
+    let (t, d) = (target(), fuzz_dir());
+    let mut n = 0;
+    for kind in ["corpus", "regressions"] {
+        n += fuzz::run_corpus(&t, &d.join(kind).join("control_calls"), fuzz::calls_bounded);
+        n += fuzz::run_corpus(
+            &t,
+            &d.join(kind).join("control_states"),
+            fuzz::states_bounded,
+        );
+    }
+    assert!(n > 0, "no seed corpus under {}", d.display());
+}

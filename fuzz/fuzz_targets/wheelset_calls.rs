@@ -1,0 +1,7 @@
+//! WheelsetBogie: fmi-testkit's `fuzz::calls` under libFuzzer.
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    let t = fmi_testkit::fuzz_target!(wheelset_bogie, wheelset_bogie::wheelset::variables, "WheelsetBogie", 0.005);
+    fmi_testkit::fuzz::calls(&t, data);
+});
