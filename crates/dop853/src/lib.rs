@@ -10,6 +10,7 @@
 #![warn(missing_docs)]
 
 mod tableau;
+use real_display::Short;
 use tableau::{A, B, C, E3, E5};
 
 /// A system of ODEs y' = f(t, y) with N states.
@@ -109,14 +110,15 @@ impl std::fmt::Display for IntegrationError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             IntegrationError::StepSizeUnderflow { t, h } => {
-                write!(f, "step size underflow (h = {h:e} at t = {t})")
+                write!(f, "step size underflow (h = {} at t = {})", Short(*h), Short(*t))
             }
             IntegrationError::NonFinite { t } => {
-                write!(f, "the solution became non-finite after t = {t}")
+                write!(f, "the solution became non-finite after t = {}", Short(*t))
             }
             IntegrationError::TooManySteps { t } => write!(
                 f,
-                "more than {MAX_STEPS_PER_CALL} internal steps in one communication step (stopped at t = {t}); the system may be stiff"
+                "more than {MAX_STEPS_PER_CALL} internal steps in one communication step (stopped at t = {}); the system may be stiff",
+                Short(*t)
             ),
         }
     }
@@ -124,6 +126,11 @@ impl std::fmt::Display for IntegrationError {
 
 /// The most internal steps one call may take.
 pub const MAX_STEPS_PER_CALL: u64 = 5_000_000;
+
+/// The smallest step that still moves `t` by many units in the last place.
+fn resolvable(t: f64) -> f64 {
+    16.0 * f64::EPSILON * t.abs().max(1.0)
+}
 
 const SAFETY: f64 = 0.9;
 const MIN_FACTOR: f64 = 0.2;
@@ -241,7 +248,10 @@ impl Dop853 {
         let mut k = [[0.0; N]; 12];
         sys.rhs(*t, y, &mut k[0]);
         self.stats.rhs_evals += 1;
-        if !self.h.is_finite() || self.h <= 0.0 {
+        // A proposal at or below what floating point resolves at t (0 = none yet, or the
+        // relic of a call whose whole span was tiny, say 1e-20 s) would be refused as an
+        // underflow below: choose afresh from this call's span instead.
+        if !(self.h.is_finite() && self.h > resolvable(*t)) {
             self.h = self.initial_step(sys, *t, y, &k[0], tol, t_end - *t);
         }
         let mut steps = 0u64;
@@ -258,7 +268,7 @@ impl Dop853 {
             if clipped {
                 h = remaining;
             }
-            if h <= 16.0 * f64::EPSILON * t.abs().max(1.0) && !clipped {
+            if h <= resolvable(*t) && !clipped {
                 return Err(if last_non_finite {
                     IntegrationError::NonFinite { t: *t }
                 } else {
@@ -433,6 +443,27 @@ mod tests {
         ig.integrate(&Harmonic, &mut t, &mut y, 1.0 + 1e-6, &tol(1e-8))
             .unwrap();
         assert!(ig.h >= h, "{} < {h}", ig.h);
+    }
+
+    /// Every span > 0 works before and after any other: a first call over 1e-20 s used
+    /// to leave a 1e-18 s proposal that the next ordinary call refused as an underflow.
+    #[test]
+    fn a_tiny_span_does_not_break_the_next_one() {
+        let exact = |t: f64| [t.cos(), -t.sin()];
+        for first in [1e-300, 1e-20, 1e-17, 3e-16, 1e-12] {
+            for start in [0.0, 1e3] {
+                let mut ig = Dop853::default();
+                let (mut t, mut y) = (start, exact(start));
+                for span in [first, 0.005, first, first, 0.005, 1.0] {
+                    let t_end = t + span;
+                    ig.integrate(&Harmonic, &mut t, &mut y, t_end, &tol(1e-10))
+                        .unwrap_or_else(|e| panic!("first span {first:e} at {start}: {e}"));
+                    assert_eq!(t, t_end);
+                }
+                let want = exact(t);
+                assert!((y[0] - want[0]).abs() < 1e-8, "{} vs {}", y[0], want[0]);
+            }
+        }
     }
 
     struct Blowup;
