@@ -5,7 +5,7 @@ use std::fmt;
 
 use crate::fmi::snapshot::{DecodeError, Decoder, Encoder};
 use crate::fmi::vars::VariableStore;
-use crate::fmi::{Model, StepFailure};
+use crate::fmi::{Model, Short, StepFailure};
 use crate::model::fundamental::FundamentalMotion;
 use crate::model::perturbation::{Expansion, PerturbationSolver};
 use crate::model::rk::{Dop853, Stats};
@@ -68,6 +68,30 @@ pub fn solver_kind(v: &Variables) -> Option<SolverKind> {
         item::perturbationCorrected => Some(SolverKind::PerturbationCorrected),
         _ => None,
     }
+}
+
+/// The code of each solver in a serialized state (the `solver` enumeration's items).
+const SOLVER_CODES: [(u8, SolverKind); 4] = [
+    (1, SolverKind::Exact),
+    (2, SolverKind::Perturbation),
+    (3, SolverKind::SteadyState),
+    (4, SolverKind::PerturbationCorrected),
+];
+
+fn solver_code(kind: SolverKind) -> u8 {
+    SOLVER_CODES
+        .iter()
+        .find(|(_, k)| *k == kind)
+        .map_or(0, |&(c, _)| c)
+}
+
+/// The calculated parameters from the derived quantities.
+fn set_calculated(v: &mut Variables, d: &Derived) {
+    v.omega = d.omega;
+    v.kappa = d.kappa;
+    v.epsilon = d.epsilon;
+    v.delta = d.delta;
+    v.v_res = d.v_res;
 }
 
 fn kind_of(v: &Variables) -> SolverKind {
@@ -183,11 +207,7 @@ impl Model for WheelsetBogie {
         let d = p.derived();
         (self.p, self.d) = (p, d);
         self.solver = Solver::new(kind_of(&self.v), &p, &initial(&self.v));
-        self.v.omega = d.omega;
-        self.v.kappa = d.kappa;
-        self.v.epsilon = d.epsilon;
-        self.v.delta = d.delta;
-        self.v.v_res = d.v_res;
+        set_calculated(&mut self.v, &d);
         self.refresh_outputs();
     }
 
@@ -263,7 +283,9 @@ impl Model for WheelsetBogie {
         self.v.encode(e);
         e.f64(self.rtol);
         e.f64(self.m_rate);
-        // The variant follows from `solver` (a fixed parameter, decoded first).
+        // The solver state's own kind, not the `solver` variable: before initialization
+        // the variable may already name another solver than the one built.
+        e.u8(solver_code(self.solver.kind()));
         match &self.solver {
             Solver::Exact(s) => {
                 encode_ode(e, &s.y, &s.integrator);
@@ -274,15 +296,28 @@ impl Model for WheelsetBogie {
         }
     }
 
-    fn decode(d: &mut Decoder) -> Result<Self, DecodeError> {
-        let v = Variables::decode(d)?;
+    fn decode(d: &mut Decoder, initialized: bool) -> Result<Self, DecodeError> {
+        let mut v = Variables::decode(d)?;
         let rtol = d.f64("tolerance")?;
         if !(rtol > 0.0 && rtol < 1.0) {
-            return Err(DecodeError::Invalid(format!("tolerance {rtol}")));
+            return Err(DecodeError::Invalid(format!(
+                "tolerance = {} is not in (0, 1)",
+                Short(rtol)
+            )));
         }
         let m_rate = d.f64("dM/dt")?;
-        let kind =
-            solver_kind(&v).ok_or_else(|| DecodeError::Invalid(format!("solver {}", v.solver)))?;
+        let code = d.u8()?;
+        let kind = SOLVER_CODES
+            .iter()
+            .find(|(c, _)| *c == code)
+            .map(|&(_, k)| k)
+            .ok_or_else(|| DecodeError::Invalid(format!("solver state code {code}")))?;
+        if initialized && Some(kind) != solver_kind(&v) {
+            return Err(DecodeError::Invalid(format!(
+                "the solver state is {kind:?}'s but solver = {}",
+                v.solver
+            )));
+        }
         let solver = match kind {
             SolverKind::Exact => {
                 let (y, integrator) = decode_ode(d)?;
@@ -316,14 +351,17 @@ impl Model for WheelsetBogie {
                 })
             }
         };
+        // Recomputed, not read: what initialization computes from the parameters.
         let p = params(&v);
+        let d = p.derived();
+        set_calculated(&mut v, &d);
         Ok(WheelsetBogie {
             v,
             rtol,
             m_rate,
             solver,
             p,
-            d: p.derived(),
+            d,
         })
     }
 }

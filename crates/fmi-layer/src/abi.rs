@@ -16,7 +16,7 @@ use fmi_sys::fmi2::*;
 use super::logger::{self, Logger};
 use super::state::{self, Mask};
 use super::vars::BaseType;
-use super::{CallError, CallResult, FmuState, Instance, Model, Status};
+use super::{CallError, CallResult, FmuState, Instance, Model, Short, Status};
 
 /// The status code for a [`Status`].
 pub fn status_code(s: Status) -> fmi2Status {
@@ -66,11 +66,13 @@ pub unsafe fn call<M: Model>(
         return fmi2Status_fmi2Error;
     }
     let raw = c as *mut Instance<M>;
-    // SAFETY: non-NULL and, by the caller's contract, an instance of ours.
-    let inst = unsafe { &mut *raw };
-    if !inst.is_valid() {
+    // SAFETY: non-NULL; by the caller's contract an instance of some FMU, whose first
+    // eight bytes are readable. Only they are read until the magic says it is ours.
+    if !unsafe { Instance::<M>::has_magic(raw) } {
         return fmi2Status_fmi2Error;
     }
+    // SAFETY: an instance of this model (its magic), alive (freed ones have magic 0).
+    let inst = unsafe { &mut *raw };
     let result = catch_unwind(AssertUnwindSafe(|| {
         if !allowed.contains(inst.state()) {
             let e = CallError {
@@ -230,8 +232,10 @@ pub unsafe fn instantiate<M: Model>(
             ptr::null_mut()
         };
         if fmu_type != fmi2Type_fmi2CoSimulation {
+            // fmi2Type is a C enum: an importer's -1 arrives as 4294967295 unsigned.
             return refuse(format!(
-                "fmuType = {fmu_type} is not supported: {} is a Co-Simulation FMU (fmuType must be fmi2CoSimulation = 1)",
+                "fmuType = {} is not supported: {} is a Co-Simulation FMU (fmuType must be fmi2CoSimulation = 1)",
+                fmu_type as i32,
                 M::MODEL_IDENTIFIER
             ));
         }
@@ -254,11 +258,19 @@ pub unsafe fn instantiate<M: Model>(
                 Some(unsafe { CStr::from_ptr(resource_location) }.to_string_lossy())
             };
             let path = location.as_deref().and_then(super::uri::file_uri_to_path);
+            let location = match &location {
+                Some(l) => format!("\"{l}\""),
+                None => "NULL".into(),
+            };
+            let path = match path {
+                Some(p) => p.display().to_string(),
+                None => "no local folder".into(),
+            };
             log.log(
                 fmi2Status_fmi2OK,
                 logger::CALLS,
                 format_args!(
-                    "fmi2Instantiate(fmuType=fmi2CoSimulation, fmuResourceLocation={location:?} -> {path:?}, loggingOn={logging_on})"
+                    "fmi2Instantiate(fmuType=fmi2CoSimulation, fmuResourceLocation={location} -> {path}, loggingOn={logging_on})"
                 ),
             );
         }
@@ -276,9 +288,10 @@ pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
         return;
     }
     let raw = c as *mut Instance<M>;
-    // SAFETY: non-NULL instance pointer of ours (caller's contract); checked by magic.
+    // SAFETY: non-NULL; only the first eight bytes are read until the magic says it is
+    // a live instance of this model. `invalidate` frees the FMU states it handed out.
     let _ = catch_unwind(AssertUnwindSafe(|| unsafe {
-        if (*raw).is_valid() {
+        if Instance::<M>::has_magic(raw) {
             trace!(&*raw, "fmi2FreeInstance()");
             (*raw).invalidate();
             drop(Box::from_raw(raw));
@@ -334,13 +347,18 @@ pub unsafe fn setup_experiment<M: Model>(
 ) -> fmi2Status {
     unsafe {
         call::<M>(c, "fmi2SetupExperiment", state::SETUP_EXPERIMENT, |inst| {
-            trace!(inst, "fmi2SetupExperiment(toleranceDefined={tolerance_defined}, tolerance={tolerance}, startTime={start_time}, stopTimeDefined={stop_time_defined}, stopTime={stop_time})");
-            inst.setup_experiment(
-                (tolerance_defined != 0).then_some(tolerance),
-                start_time,
-                (stop_time_defined != 0).then_some(stop_time),
-            )
-            .map_err(|e| arg_error(format!("fmi2SetupExperiment: {}", e.message)))
+            let tolerance = (tolerance_defined != 0).then_some(tolerance);
+            let stop_time = (stop_time_defined != 0).then_some(stop_time);
+            // An undefined tolerance or stop time is not a value: trace it as absent.
+            let text = |v: Option<f64>| v.map_or("undefined".to_string(), |x| Short(x).to_string());
+            trace!(
+                inst,
+                "fmi2SetupExperiment(tolerance={}, startTime={}, stopTime={})",
+                text(tolerance),
+                Short(start_time),
+                text(stop_time)
+            );
+            inst.setup_experiment(tolerance, start_time, stop_time)
         })
     }
 }
@@ -356,7 +374,7 @@ macro_rules! simple {
             unsafe {
                 call::<M>(c, $name, $mask, |inst| {
                     trace!(inst, concat!($name, "()"));
-                    inst.$method().map_err(|e| arg_error(format!(concat!($name, ": {}"), e.message)))
+                    inst.$method()
                 })
             }
         }
@@ -625,10 +643,50 @@ pub unsafe fn get_string_status<M: Model>(
     }
 }
 
+/// Stores a state for the importer: a new handle in `*s` when it is NULL, or the state
+/// it names overwritten when this instance handed it out.
+///
+/// # Safety
+/// `s` non-NULL and writable.
+unsafe fn hand_out<M: Model>(
+    inst: &mut Instance<M>,
+    s: *mut fmi2FMUstate,
+    st: FmuState<M>,
+    function: &str,
+) -> CallResult {
+    // SAFETY: the caller checked `s`.
+    let existing = unsafe { *s } as *mut FmuState<M>;
+    if existing.is_null() {
+        // SAFETY: as above.
+        unsafe { *s = inst.adopt_state(st) as fmi2FMUstate };
+    } else if let Some(old) = inst.own_state(existing) {
+        old.assign(st);
+    } else {
+        return Err(arg_error(format!(
+            "{function}: *FMUstate is neither NULL nor a state of this instance"
+        )));
+    }
+    Ok(())
+}
+
+/// The state behind `s` if this instance handed it out: any other pointer (NULL, freed,
+/// another instance's or another FMU's) is refused without being dereferenced.
+fn own_state<'a, M: Model>(
+    inst: &'a mut Instance<M>,
+    s: fmi2FMUstate,
+    function: &str,
+) -> CallResult<&'a mut FmuState<M>> {
+    inst.own_state(s as *mut FmuState<M>).ok_or_else(|| {
+        arg_error(format!(
+            "{function}: FMUstate is not a live state of this instance (made by its fmi2GetFMUstate or fmi2DeSerializeFMUstate and not freed)"
+        ))
+    })
+}
+
 /// fmi2GetFMUstate: a new state, or the given one overwritten.
 ///
 /// # Safety
-/// `s` writable; `*s` NULL or a state of this model.
+/// `s` writable; `*s` NULL or a state of this instance.
 pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status {
     unsafe {
         call::<M>(c, "fmi2GetFMUstate", state::FMU_STATE, |inst| {
@@ -637,44 +695,22 @@ pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, s: *mut fmi2FMUstate) ->
                 return Err(arg_error("fmi2GetFMUstate: FMUstate is NULL".into()));
             }
             let snapshot = inst.get_fmu_state();
-            let existing = *s as *mut FmuState<M>;
-            if existing.is_null() {
-                *s = Box::into_raw(Box::new(snapshot)) as fmi2FMUstate;
-            } else if (*existing).is_valid() {
-                (*existing).assign(snapshot);
-            } else {
-                return Err(arg_error(
-                    "fmi2GetFMUstate: *FMUstate is neither NULL nor a state of this FMU".into(),
-                ));
-            }
-            Ok(())
+            hand_out(inst, s, snapshot, "fmi2GetFMUstate")
         })
     }
-}
-
-/// # Safety
-/// `s` NULL or a state of this model.
-unsafe fn state_ref<'a, M: Model>(s: fmi2FMUstate, function: &str) -> CallResult<&'a FmuState<M>> {
-    let p = s as *const FmuState<M>;
-    // SAFETY: non-NULL checked first; the caller's contract makes it a state of ours.
-    if p.is_null() || !unsafe { (*p).is_valid() } {
-        return Err(arg_error(format!(
-            "{function}: FMUstate is not a state made by this FMU"
-        )));
-    }
-    Ok(unsafe { &*p })
 }
 
 /// fmi2SetFMUstate
 ///
 /// # Safety
-/// `s` a state of this model.
+/// `c` as for [`call`]; `s` any pointer (only this instance's states are read).
 pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, s: fmi2FMUstate) -> fmi2Status {
     unsafe {
         call::<M>(c, "fmi2SetFMUstate", state::FMU_STATE, |inst| {
             trace!(inst, "fmi2SetFMUstate()");
-            let st = state_ref::<M>(s, "fmi2SetFMUstate")?;
-            inst.set_fmu_state(st)
+            let st = own_state(inst, s, "fmi2SetFMUstate")?.clone();
+            inst.set_fmu_state(&st);
+            Ok(())
         })
     }
 }
@@ -682,7 +718,7 @@ pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, s: fmi2FMUstate) -> fmi2
 /// fmi2FreeFMUstate: frees `*s` and sets it to NULL; a NULL `*s` is a no-op.
 ///
 /// # Safety
-/// `s` NULL or pointing to NULL or a state of this model.
+/// `s` NULL or pointing to a readable, writable handle.
 pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, s: *mut fmi2FMUstate) -> fmi2Status {
     unsafe {
         call::<M>(c, "fmi2FreeFMUstate", state::FMU_STATE, |inst| {
@@ -690,10 +726,11 @@ pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, s: *mut fmi2FMUstate) -
             if s.is_null() || (*s).is_null() {
                 return Ok(());
             }
-            state_ref::<M>(*s, "fmi2FreeFMUstate")?;
-            let p = *s as *mut FmuState<M>;
-            (*p).invalidate();
-            drop(Box::from_raw(p));
+            if !inst.free_state(*s as *mut FmuState<M>) {
+                return Err(arg_error(
+                    "fmi2FreeFMUstate: *FMUstate is not a live state of this instance".into(),
+                ));
+            }
             *s = ptr::null_mut();
             Ok(())
         })
@@ -703,21 +740,17 @@ pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, s: *mut fmi2FMUstate) -
 /// fmi2SerializedFMUstateSize
 ///
 /// # Safety
-/// `s` a state of this model; `size` writable.
+/// `c` as for [`call`]; `size` writable.
 pub unsafe fn serialized_fmu_state_size<M: Model>(
     c: fmi2Component,
     s: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
+    const F: &str = "fmi2SerializedFMUstateSize";
     unsafe {
-        call::<M>(c, "fmi2SerializedFMUstateSize", state::FMU_STATE, |_| {
-            let st = state_ref::<M>(s, "fmi2SerializedFMUstateSize")?;
-            write_out(
-                size,
-                st.serialize().len(),
-                "fmi2SerializedFMUstateSize",
-                "size",
-            )
+        call::<M>(c, F, state::FMU_STATE, |inst| {
+            let n = own_state(inst, s, F)?.serialize().len();
+            write_out(size, n, F, "size")
         })
     }
 }
@@ -725,73 +758,51 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
 /// fmi2SerializeFMUstate
 ///
 /// # Safety
-/// `s` a state of this model; `bytes` writable for `size` bytes.
+/// `c` as for [`call`]; `bytes` writable for `size` bytes.
 pub unsafe fn serialize_fmu_state<M: Model>(
     c: fmi2Component,
     s: fmi2FMUstate,
     bytes: *mut fmi2Byte,
     size: usize,
 ) -> fmi2Status {
+    const F: &str = "fmi2SerializeFMUstate";
     unsafe {
-        call::<M>(c, "fmi2SerializeFMUstate", state::FMU_STATE, |_| {
-            let st = state_ref::<M>(s, "fmi2SerializeFMUstate")?;
-            let data = st.serialize();
+        call::<M>(c, F, state::FMU_STATE, |inst| {
+            let data = own_state(inst, s, F)?.serialize();
             if size < data.len() {
                 return Err(arg_error(format!(
-                    "fmi2SerializeFMUstate: size = {size} is too small: the state needs {} bytes (fmi2SerializedFMUstateSize)",
+                    "{F}: size = {size} is too small: the state needs {} bytes (fmi2SerializedFMUstateSize)",
                     data.len()
                 )));
             }
-            let out = slice_mut(
-                bytes as *mut u8,
-                data.len(),
-                "fmi2SerializeFMUstate",
-                "serializedState",
-            )?;
+            let out = slice_mut(bytes as *mut u8, data.len(), F, "serializedState")?;
             out.copy_from_slice(&data);
             Ok(())
         })
     }
 }
 
-/// fmi2DeSerializeFMUstate: refuses truncated, corrupted, foreign or non-finite bytes
-/// without touching the instance or `*s`.
+/// fmi2DeSerializeFMUstate: refuses truncated, corrupted, foreign, forged or non-finite
+/// bytes without touching the instance or `*s`.
 ///
 /// # Safety
-/// `bytes` readable for `size` bytes; `s` writable, `*s` NULL or a state of this model.
+/// `bytes` readable for `size` bytes; `s` writable, `*s` NULL or a state of this instance.
 pub unsafe fn deserialize_fmu_state<M: Model>(
     c: fmi2Component,
     bytes: *const fmi2Byte,
     size: usize,
     s: *mut fmi2FMUstate,
 ) -> fmi2Status {
+    const F: &str = "fmi2DeSerializeFMUstate";
     unsafe {
-        call::<M>(c, "fmi2DeSerializeFMUstate", state::FMU_STATE, |_| {
+        call::<M>(c, F, state::FMU_STATE, |inst| {
             if s.is_null() {
-                return Err(arg_error(
-                    "fmi2DeSerializeFMUstate: FMUstate is NULL".into(),
-                ));
+                return Err(arg_error(format!("{F}: FMUstate is NULL")));
             }
-            let data = slice(
-                bytes as *const u8,
-                size,
-                "fmi2DeSerializeFMUstate",
-                "serializedState",
-            )?;
-            let st = FmuState::<M>::deserialize(data)
-                .map_err(|e| arg_error(format!("fmi2DeSerializeFMUstate: {e}")))?;
-            let existing = *s as *mut FmuState<M>;
-            if existing.is_null() {
-                *s = Box::into_raw(Box::new(st)) as fmi2FMUstate;
-            } else if (*existing).is_valid() {
-                (*existing).assign(st);
-            } else {
-                return Err(arg_error(
-                    "fmi2DeSerializeFMUstate: *FMUstate is neither NULL nor a state of this FMU"
-                        .into(),
-                ));
-            }
-            Ok(())
+            let data = slice(bytes as *const u8, size, F, "serializedState")?;
+            let st =
+                FmuState::<M>::deserialize(data).map_err(|e| arg_error(format!("{F}: {e}")))?;
+            hand_out(inst, s, st, F)
         })
     }
 }
@@ -1427,7 +1438,7 @@ mod tests {
             panic!("deliberate panic in do_step")
         }
         fn encode(&self, _: &mut Encoder) {}
-        fn decode(_: &mut Decoder) -> Result<Self, DecodeError> {
+        fn decode(_: &mut Decoder, _: bool) -> Result<Self, DecodeError> {
             Ok(Panicking(NoVariables))
         }
     }

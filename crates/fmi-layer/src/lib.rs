@@ -20,6 +20,9 @@ pub mod uri;
 pub mod vars;
 
 use std::fmt;
+use std::ptr::NonNull;
+
+pub use real_display::Short;
 
 use logger::Logger;
 use snapshot::{DecodeError, Decoder, Encoder};
@@ -110,10 +113,17 @@ pub trait Model: Clone + Send + 'static {
     fn partial_derivative(&self, _unknown: u32, _known: u32) -> Result<f64, String> {
         Err("directional derivatives are not provided".into())
     }
-    /// Appends the whole model state to a serialized FMU state.
+    /// Appends the whole model state to a serialized FMU state. The bytes must describe
+    /// their own layout (a solver's state is tagged with the solver it belongs to), since
+    /// they are read back whatever the variables say now.
     fn encode(&self, e: &mut Encoder);
-    /// Reads back what `encode` wrote, refusing anything invalid.
-    fn decode(d: &mut Decoder) -> Result<Self, DecodeError>;
+    /// Reads back what `encode` wrote, refusing anything invalid, as strictly as the
+    /// calls that would have produced it: `initialized` says whether the state comes
+    /// from after fmi2ExitInitializationMode, where the solver state must belong to the
+    /// parameters. Calculated parameters are recomputed from the parameters, never
+    /// taken from the bytes. (The layer then checks ranges, [`Model::validate`] and,
+    /// when initialized, [`Model::check_run`], and recomputes the outputs.)
+    fn decode(d: &mut Decoder, initialized: bool) -> Result<Self, DecodeError>;
 }
 
 /// A failed FMI call: the status to return and the message to log.
@@ -150,13 +160,33 @@ fn error(message: impl Into<String>) -> CallError {
 /// Result of a safe-layer call.
 pub type CallResult<T = ()> = Result<T, CallError>;
 
-const INSTANCE_MAGIC: u64 = 0x5742_4f47_4945_4931; // "WBOGIEI1"
-const FMU_STATE_MAGIC: u64 = 0x5742_4f47_4945_5331; // "WBOGIES1"
+/// FNV-1a-64, at compile time: the handles' magic numbers come from the GUID.
+const fn fnv1a_64(bytes: &[u8], mut h: u64) -> u64 {
+    let mut i = 0;
+    while i < bytes.len() {
+        h ^= bytes[i] as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        i += 1;
+    }
+    h
+}
+
+/// The magic number that opens every handle of model `M` of the given kind: derived from
+/// the GUID, so that one FMU's instance or FMU state given to another FMU (both are
+/// loaded in every coupled run) is refused after reading its first eight bytes.
+const fn magic(guid: &str, kind: &[u8]) -> u64 {
+    fnv1a_64(kind, fnv1a_64(guid.as_bytes(), 0xcbf2_9ce4_8422_2325))
+}
 
 /// One FMU instance. Everything an instance needs lives here: no globals, no
-/// thread-locals, so instances are independent across threads.
+/// thread-locals, so instances are independent across threads. `repr(C)` with the magic
+/// first: a foreign pointer is recognised before any other field is read.
+#[repr(C)]
 pub struct Instance<M: Model> {
     magic: u64,
+    /// The FMU states this instance handed out and has not yet freed: only these are
+    /// dereferenced, and fmi2FreeInstance frees those the importer left.
+    states: Vec<NonNull<FmuState<M>>>,
     /// Where log messages go.
     pub logger: Logger,
     state: State,
@@ -167,8 +197,9 @@ pub struct Instance<M: Model> {
     model: M,
 }
 
-/// A saved FMU state (what fmi2GetFMUstate hands out): plain data.
+/// A saved FMU state (what fmi2GetFMUstate hands out): plain data, magic first.
 #[derive(Clone)]
+#[repr(C)]
 pub struct FmuState<M: Model> {
     magic: u64,
     state: State,
@@ -178,23 +209,46 @@ pub struct FmuState<M: Model> {
     model: M,
 }
 
-fn check_finite(name: &str, v: f64) -> CallResult {
+fn check_finite(function: &str, name: &str, v: f64) -> CallResult {
     if v.is_finite() {
         Ok(())
     } else {
         Err(error(format!(
-            "{name} = {v} is not allowed: it must be a finite number"
+            "{function}: {name} = {} is not allowed: it must be a finite number",
+            Short(v)
         )))
     }
 }
 
+/// The first Real variable of the given causalities whose value is not finite.
+fn first_non_finite<V: VariableStore>(
+    v: &V,
+    causalities: &[vars::Causality],
+) -> Option<(&'static VarInfo, f64)> {
+    V::VARIABLES
+        .iter()
+        .filter(|i| i.base_type == BaseType::Real && causalities.contains(&i.causality))
+        .find_map(|i| {
+            let x = v.get_real(i.value_reference)?;
+            (!x.is_finite()).then_some((i, x))
+        })
+}
+
+const COMPUTED: [vars::Causality; 2] = [
+    vars::Causality::CalculatedParameter,
+    vars::Causality::Output,
+];
+
 impl<M: Model> Instance<M> {
+    const MAGIC: u64 = magic(M::GUID, b"instance");
+
     /// A new instance in state Instantiated.
     pub fn new(logger: Logger) -> Self {
         let mut model = M::new();
         model.set_tolerance(M::DEFAULT_TOLERANCE);
         Instance {
-            magic: INSTANCE_MAGIC,
+            magic: Self::MAGIC,
+            states: Vec::new(),
             logger,
             state: State::Instantiated,
             time: 0.0,
@@ -206,12 +260,56 @@ impl<M: Model> Instance<M> {
 
     /// Whether this looks like a live instance (guards against stale or foreign pointers).
     pub fn is_valid(&self) -> bool {
-        self.magic == INSTANCE_MAGIC
+        self.magic == Self::MAGIC
     }
 
-    /// Marks the instance dead before its memory is released.
+    /// Whether `p` opens with this model's instance magic: read through the first eight
+    /// bytes only, so a foreign handle is refused before anything else of it is read.
+    ///
+    /// # Safety
+    /// `p` must be non-NULL and point to at least eight readable, aligned bytes.
+    pub unsafe fn has_magic(p: *const Self) -> bool {
+        // SAFETY: the caller's contract; `magic` is the first field of a repr(C) struct.
+        unsafe { (p as *const u64).read() == Self::MAGIC }
+    }
+
+    /// Keeps a state this instance hands out (fmi2GetFMUstate, fmi2DeSerializeFMUstate)
+    /// and returns its handle.
+    pub fn adopt_state(&mut self, s: FmuState<M>) -> *mut FmuState<M> {
+        let p = NonNull::from(Box::leak(Box::new(s)));
+        self.states.push(p);
+        p.as_ptr()
+    }
+
+    /// The state behind `p` if this instance handed it out and has not freed it; other
+    /// pointers (another instance's, another FMU's, freed ones) are never dereferenced.
+    pub fn own_state(&mut self, p: *mut FmuState<M>) -> Option<&mut FmuState<M>> {
+        let p = self.states.iter().copied().find(|s| s.as_ptr() == p)?;
+        // SAFETY: a live state of ours (in `states` until freed), not aliased by another
+        // reference while the instance is borrowed mutably.
+        let s = unsafe { &mut *p.as_ptr() };
+        s.is_valid().then_some(s)
+    }
+
+    /// Frees a state this instance handed out; false when `p` is not one of them.
+    pub fn free_state(&mut self, p: *mut FmuState<M>) -> bool {
+        let Some(i) = self.states.iter().position(|s| s.as_ptr() == p) else {
+            return false;
+        };
+        let s = self.states.swap_remove(i);
+        // SAFETY: made by `adopt_state` with Box and not yet freed (it was in `states`).
+        let mut b = unsafe { Box::from_raw(s.as_ptr()) };
+        b.invalidate();
+        true
+    }
+
+    /// Marks the instance dead and frees the FMU states it handed out, before its
+    /// memory is released (fmi2FreeInstance frees all memory the FMU allocated).
     pub fn invalidate(&mut self) {
         self.magic = 0;
+        while let Some(p) = self.states.last().copied() {
+            self.free_state(p.as_ptr());
+        }
     }
 
     /// Current state of the state machine.
@@ -222,11 +320,6 @@ impl<M: Model> Instance<M> {
     /// Puts the instance in Fatal state (after a caught panic).
     pub fn set_fatal(&mut self) {
         self.state = State::Fatal;
-    }
-
-    /// The model, for tests and benchmarks.
-    pub fn model(&self) -> &M {
-        &self.model
     }
 
     /// Current communication time.
@@ -241,18 +334,22 @@ impl<M: Model> Instance<M> {
         start_time: f64,
         stop_time: Option<f64>,
     ) -> CallResult {
-        check_finite("startTime", start_time)?;
+        const F: &str = "fmi2SetupExperiment";
+        check_finite(F, "startTime", start_time)?;
         if let Some(tol) = tolerance {
             if !(tol.is_finite() && tol > 0.0 && tol < 1.0) {
                 return Err(error(format!(
-                    "tolerance = {tol} is not allowed: a relative tolerance must lie in (0, 1)"
+                    "{F}: tolerance = {} is not allowed: a relative tolerance must lie in (0, 1)",
+                    Short(tol)
                 )));
             }
         }
         if let Some(stop) = stop_time {
             if !(stop.is_finite() && stop >= start_time) {
                 return Err(error(format!(
-                    "stopTime = {stop} is not allowed: it must be finite and >= startTime = {start_time}"
+                    "{F}: stopTime = {} is not allowed: it must be finite and >= startTime = {}",
+                    Short(stop),
+                    Short(start_time)
                 )));
             }
         }
@@ -273,8 +370,22 @@ impl<M: Model> Instance<M> {
 
     /// fmi2ExitInitializationMode: the parameters are final; the run can start.
     pub fn exit_initialization_mode(&mut self) -> CallResult {
-        self.model.check_run().map_err(error)?;
-        self.model.initialize();
+        const F: &str = "fmi2ExitInitializationMode";
+        self.model
+            .check_run()
+            .map_err(|m| error(format!("{F}: {m}")))?;
+        let mut model = self.model.clone();
+        model.initialize();
+        // The last line of defence behind the model's own checks and the declared
+        // ranges: no run starts with a value that is not a number.
+        if let Some((info, x)) = first_non_finite(model.variables(), &COMPUTED) {
+            return Err(error(format!(
+                "{F}: the parameters give {} = {}, not a finite number; change the parameters it depends on",
+                info.name,
+                Short(x)
+            )));
+        }
+        self.model = model;
         self.stale = false;
         self.state = State::StepComplete;
         Ok(())
@@ -317,13 +428,29 @@ impl<M: Model> Instance<M> {
         })
     }
 
-    /// fmi2GetReal.
+    /// fmi2GetReal. A value that is not finite (parameters not yet checked by
+    /// fmi2ExitInitializationMode may give one) is refused, never returned with fmi2OK.
     pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult {
+        const F: &str = "fmi2GetReal";
         for &vr in vrs {
-            Self::lookup(BaseType::Real, vr, "fmi2GetReal")?;
+            Self::lookup(BaseType::Real, vr, F)?;
         }
         self.refresh();
         let v = self.model.variables();
+        for &vr in vrs {
+            let x = v.get_real(vr).unwrap_or(f64::NAN);
+            if !x.is_finite() {
+                let name = Self::lookup(BaseType::Real, vr, F)?.name;
+                let why = match self.model.check_run() {
+                    Err(m) => m,
+                    Ok(()) => "the current parameter values admit no finite value".into(),
+                };
+                return Err(error(format!(
+                    "{F}: {name} = {} is not a finite number: {why}",
+                    Short(x)
+                )));
+            }
+        }
         for (out, &vr) in values.iter_mut().zip(vrs) {
             *out = v.get_real(vr).unwrap_or(f64::NAN);
         }
@@ -366,12 +493,14 @@ impl<M: Model> Instance<M> {
     /// fmi2SetReal: all values are checked (type, causality, finiteness, range, and the
     /// model's relations) before any is applied, so a refused call changes nothing.
     pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> CallResult {
+        const F: &str = "fmi2SetReal";
         let mut candidate = *self.model.variables();
         for (&vr, &value) in vrs.iter().zip(values) {
-            let info = Self::lookup(BaseType::Real, vr, "fmi2SetReal")?;
-            self.check_settable(info, "fmi2SetReal")?;
-            check_finite(info.name, value)?;
-            info.check_range(value).map_err(error)?;
+            let info = Self::lookup(BaseType::Real, vr, F)?;
+            self.check_settable(info, F)?;
+            check_finite(F, info.name, value)?;
+            info.check_range(value)
+                .map_err(|m| error(format!("{F}: {m}")))?;
             candidate.set_real(vr, value);
         }
         M::validate(&candidate).map_err(|m| error(format!("fmi2SetReal: {m}")))?;
@@ -386,7 +515,8 @@ impl<M: Model> Instance<M> {
         for (&vr, &value) in vrs.iter().zip(values) {
             let info = Self::lookup(BaseType::Integer, vr, "fmi2SetInteger")?;
             self.check_settable(info, "fmi2SetInteger")?;
-            info.check_range(f64::from(value)).map_err(error)?;
+            info.check_range(f64::from(value))
+                .map_err(|m| error(format!("fmi2SetInteger: {m}")))?;
             candidate.set_integer(vr, value);
         }
         M::validate(&candidate).map_err(|m| error(format!("fmi2SetInteger: {m}")))?;
@@ -433,7 +563,7 @@ impl<M: Model> Instance<M> {
                     info.name
                 )));
             }
-            check_finite(info.name, value)?;
+            check_finite(F, info.name, value)?;
             candidate
                 .set_input_derivative(vr, order as u32, value)
                 .map_err(|m| error(format!("{F}: {}: {m}", info.name)))?;
@@ -466,10 +596,17 @@ impl<M: Model> Instance<M> {
         }
         self.refresh();
         for ((out, &vr), &order) in values.iter_mut().zip(vrs).zip(orders) {
-            *out = self
+            let d = self
                 .model
                 .output_derivative(vr, order as u32)
                 .map_err(|m| error(format!("{F}: {m}")))?;
+            if !d.is_finite() {
+                return Err(error(format!(
+                    "{F}: the derivative of value reference {vr} is {}, not a finite number",
+                    Short(d)
+                )));
+            }
+            *out = d;
         }
         Ok(())
     }
@@ -504,7 +641,7 @@ impl<M: Model> Instance<M> {
                 "an input (the knowns of a Co-Simulation FMU)",
                 F,
             )?;
-            check_finite(info.name, dv)?;
+            check_finite(F, info.name, dv)?;
         }
         self.refresh();
         for (out, &u) in dv_unknown.iter_mut().zip(unknowns) {
@@ -515,6 +652,12 @@ impl<M: Model> Instance<M> {
                     .partial_derivative(u, k)
                     .map_err(|m| error(format!("{F}: {m}")))?;
                 sum += j * dv;
+            }
+            if !sum.is_finite() {
+                return Err(error(format!(
+                    "{F}: the derivative of value reference {u} is {}, not a finite number",
+                    Short(sum)
+                )));
             }
             *out = sum;
         }
@@ -527,15 +670,17 @@ impl<M: Model> Instance<M> {
     pub fn do_step(&mut self, current: f64, h: f64) -> CallResult {
         if !(h.is_finite() && h > 0.0) {
             return Err(error(format!(
-                "fmi2DoStep: communicationStepSize = {h} is not allowed: it must be > 0"
+                "fmi2DoStep: communicationStepSize = {} is not allowed: it must be > 0",
+                Short(h)
             )));
         }
         let slack = 1e-9 * (1.0 + self.time.abs());
         if !current.is_finite() || (current - self.time).abs() > slack {
             return Err(error(format!(
-                "fmi2DoStep: currentCommunicationPoint = {current} does not match the FMU's time {} \
+                "fmi2DoStep: currentCommunicationPoint = {} does not match the FMU's time {} \
                  (the step must start where the previous one ended)",
-                self.time
+                Short(current),
+                Short(self.time)
             )));
         }
         self.refresh();
@@ -548,12 +693,33 @@ impl<M: Model> Instance<M> {
                 return Err(CallError {
                     status: Status::Discard,
                     message: format!(
-                        "fmi2DoStep: the step from {current} to {t_end} failed at t = {}: {}",
-                        f.time, f.message
+                        "fmi2DoStep: the step from {} to {} failed at t = {}: {}",
+                        Short(current),
+                        Short(t_end),
+                        Short(f.time),
+                        f.message
                     ),
                 });
             }
             self.time = t_end;
+            // Behind the model's own checks: an output that is not a number ends the
+            // run here, named, rather than being served with fmi2OK.
+            if let Some((info, x)) =
+                first_non_finite(self.model.variables(), &[vars::Causality::Output])
+            {
+                self.last_successful_time = self.time;
+                self.state = State::StepFailed;
+                return Err(CallError {
+                    status: Status::Discard,
+                    message: format!(
+                        "fmi2DoStep: the step from {} to {} gave {} = {}, not a finite number",
+                        Short(current),
+                        Short(t_end),
+                        info.name,
+                        Short(x)
+                    ),
+                });
+            }
         }
         self.last_successful_time = self.time;
         if self.logger.enabled(logger::SOLVER) {
@@ -562,7 +728,7 @@ impl<M: Model> Instance<M> {
             self.logger.log(
                 fmi_sys::fmi2::fmi2Status_fmi2OK,
                 logger::SOLVER,
-                format_args!("t = {}: {line}", self.time),
+                format_args!("t = {}: {line}", Short(self.time)),
             );
         }
         Ok(())
@@ -576,7 +742,7 @@ impl<M: Model> Instance<M> {
     /// fmi2GetFMUstate: a plain copy of everything that determines the future.
     pub fn get_fmu_state(&self) -> FmuState<M> {
         FmuState {
-            magic: FMU_STATE_MAGIC,
+            magic: FmuState::<M>::MAGIC,
             state: self.state,
             time: self.time,
             last_successful_time: self.last_successful_time,
@@ -586,25 +752,31 @@ impl<M: Model> Instance<M> {
     }
 
     /// fmi2SetFMUstate.
-    pub fn set_fmu_state(&mut self, s: &FmuState<M>) -> CallResult {
-        if s.magic != FMU_STATE_MAGIC {
-            return Err(error(
-                "fmi2SetFMUstate: FMUstate is not a state made by this FMU's fmi2GetFMUstate",
-            ));
-        }
+    pub fn set_fmu_state(&mut self, s: &FmuState<M>) {
         self.state = s.state;
         self.time = s.time;
         self.last_successful_time = s.last_successful_time;
         self.stale = s.stale;
         self.model = s.model.clone();
-        Ok(())
     }
 }
 
 impl<M: Model> FmuState<M> {
+    const MAGIC: u64 = magic(M::GUID, b"FMU state");
+
+    /// The states an instance can be in when it hands out a state: Error, Fatal and
+    /// the asynchronous step states are never entered by these FMUs.
+    const RESTORABLE: [State; 5] = [
+        State::Instantiated,
+        State::InitializationMode,
+        State::StepComplete,
+        State::StepFailed,
+        State::Terminated,
+    ];
+
     /// Whether this is a live FMU state of this model.
     pub fn is_valid(&self) -> bool {
-        self.magic == FMU_STATE_MAGIC
+        self.magic == Self::MAGIC
     }
 
     /// Marks the state dead before its memory is released.
@@ -630,21 +802,74 @@ impl<M: Model> FmuState<M> {
 
     /// Reads serialized bytes (fmi2DeSerializeFMUstate), refusing anything that is
     /// not a complete, intact, finite state of this FMU.
+    ///
+    /// A decoded state is checked as strictly as the calls that would have produced it:
+    /// an instance state these FMUs enter, one time, every settable value in its range,
+    /// the model's relations (and, after initialization, its run checks), calculated
+    /// parameters and outputs recomputed and finite. A checksum catches accidents only;
+    /// these checks make a forged state as harmless as a refused call.
     pub fn deserialize(bytes: &[u8]) -> Result<Self, DecodeError> {
         let mut d = Decoder::open(bytes, M::GUID)?;
         let code = d.u64()?;
-        let state = State::ALL
+        let state = Self::RESTORABLE
             .into_iter()
-            .find(|s| *s as u32 as u64 == code && *s != State::Fatal)
-            .ok_or_else(|| DecodeError::Invalid(format!("state code {code}")))?;
+            .find(|s| *s as u32 as u64 == code)
+            .ok_or_else(|| {
+                DecodeError::Invalid(format!(
+                    "instance state code {code} is not one these FMUs hand out a state in"
+                ))
+            })?;
         let time = d.f64("time")?;
         let last_successful_time = d.f64("lastSuccessfulTime")?;
+        if last_successful_time.to_bits() != time.to_bits() {
+            return Err(DecodeError::Invalid(format!(
+                "lastSuccessfulTime = {} differs from time = {} (steps are synchronous)",
+                Short(last_successful_time),
+                Short(time)
+            )));
+        }
         let stale = d.bool("stale")?;
-        let model = M::decode(&mut d)?;
+        let initialized = !matches!(state, State::Instantiated | State::InitializationMode);
+        let mut model = M::decode(&mut d, initialized)?;
         d.finish()?;
+        for info in M::Variables::VARIABLES {
+            if info.settable(false).is_err() {
+                continue;
+            }
+            let value = match info.base_type {
+                BaseType::Real => model.variables().get_real(info.value_reference),
+                BaseType::Integer => model
+                    .variables()
+                    .get_integer(info.value_reference)
+                    .map(f64::from),
+                _ => None,
+            };
+            if let Some(x) = value {
+                info.check_range(x).map_err(DecodeError::Invalid)?;
+            }
+        }
         M::validate(model.variables()).map_err(DecodeError::Invalid)?;
+        if initialized {
+            model.check_run().map_err(DecodeError::Invalid)?;
+        }
+        // What the last call computed from this state, computed again: bit for bit the
+        // same for a state this FMU wrote, and nothing forged is served.
+        if !stale {
+            if initialized {
+                model.update_outputs();
+            } else {
+                model.initialize();
+            }
+            if let Some((info, x)) = first_non_finite(model.variables(), &COMPUTED) {
+                return Err(DecodeError::Invalid(format!(
+                    "it gives {} = {}, not a finite number",
+                    info.name,
+                    Short(x)
+                )));
+            }
+        }
         Ok(FmuState {
-            magic: FMU_STATE_MAGIC,
+            magic: Self::MAGIC,
             state,
             time,
             last_successful_time,

@@ -190,8 +190,10 @@ impl Model for TractionControl {
         e.u64s(&self.controller.integrator.to_words());
     }
 
-    fn decode(d: &mut Decoder) -> Result<Self, DecodeError> {
-        let v = Variables::decode(d)?;
+    fn decode(d: &mut Decoder, _initialized: bool) -> Result<Self, DecodeError> {
+        let mut v = Variables::decode(d)?;
+        // Recomputed, not read: what initialization computes from the parameters.
+        v.t_reach = params(&v).t_reach();
         let rtol = d.f64("tolerance")?;
         if !(rtol > 0.0 && rtol < 1.0) {
             return Err(DecodeError::Invalid(format!("tolerance {rtol}")));

@@ -50,6 +50,14 @@ fn output_field(o: &Outputs, vr: u32) -> Option<f64> {
     })
 }
 
+/// The calculated parameters from the parameters.
+fn set_calculated(v: &mut Variables) {
+    let p = params(v);
+    v.omega_c = p.omega_c();
+    v.zeta_c = p.zeta_c();
+    v.J_m_reduced = p.j_m_reduced();
+}
+
 impl TractionDrive {
     /// The inputs over a step starting at `t0`: their values and the rates set for it.
     fn inputs(&self, t0: f64) -> Inputs {
@@ -118,11 +126,8 @@ impl Model for TractionDrive {
     }
 
     fn initialize(&mut self) {
-        let p = params(&self.v);
         self.drive = Drive::new(self.v.w_m0, self.v.phi0);
-        self.v.omega_c = p.omega_c();
-        self.v.zeta_c = p.zeta_c();
-        self.v.J_m_reduced = p.j_m_reduced();
+        set_calculated(&mut self.v);
         self.refresh_outputs();
     }
 
@@ -207,8 +212,10 @@ impl Model for TractionDrive {
         e.u64s(&self.drive.integrator.to_words());
     }
 
-    fn decode(d: &mut Decoder) -> Result<Self, DecodeError> {
-        let v = Variables::decode(d)?;
+    fn decode(d: &mut Decoder, _initialized: bool) -> Result<Self, DecodeError> {
+        let mut v = Variables::decode(d)?;
+        // Recomputed, not read: what initialization computes from the parameters.
+        set_calculated(&mut v);
         let rtol = d.f64("tolerance")?;
         if !(rtol > 0.0 && rtol < 1.0) {
             return Err(DecodeError::Invalid(format!("tolerance {rtol}")));
