@@ -184,7 +184,10 @@ impl Model for WheelsetBogie {
     fn validate(v: &Variables) -> Result<(), String> {
         params(v).validate()?;
         if !(v.v0.is_finite() && v.v0 >= 0.0) {
-            return Err(format!("v0 = {} m/s is not allowed: v0 must be >= 0", v.v0));
+            return Err(format!(
+                "v0 = {} m/s is not allowed: v0 must be >= 0",
+                Short(v.v0)
+            ));
         }
         if solver_kind(v).is_none() {
             // The variable table refuses values that name no item; this is a solver

@@ -270,7 +270,7 @@ fn bad_inputs_are_refused_with_a_message_and_change_nothing() {
         (
             "m1 <= 0",
             Box::new(|f| f.set(&[vr::m1], &[0.0])),
-            "m1 must be > 0",
+            "m1 = 0 is out of its range [1, 1000000] kg",
         ),
         (
             "R <= 0 (with a valid value first in the batch)",

@@ -1,6 +1,8 @@
 //! Parameters of the wheelset/bogie model and the quantities derived from them
 //! (physics.md §1, with the corrected κ2 = k/m2*).
 
+use real_display::Short;
+
 /// Physical parameters (per wheelset). Defaults: a metro motor car, physics.md §4.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
@@ -68,6 +70,9 @@ pub struct Derived {
     pub total_mass: f64,
 }
 
+/// The fastest rate (ω or κ, 1/s) of the relative motion the FMU accepts.
+pub const MAX_RATE: f64 = 1e5;
+
 impl Params {
     /// The derived quantities.
     pub fn derived(&self) -> Derived {
@@ -107,7 +112,8 @@ impl Params {
         for (name, v, unit) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!(
-                    "{name} = {v} {unit} is not allowed: {name} must be > 0"
+                    "{name} = {} {unit} is not allowed: {name} must be > 0",
+                    Short(v)
                 ));
             }
         }
@@ -120,7 +126,8 @@ impl Params {
         for (name, v, unit) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!(
-                    "{name} = {v} {unit} is not allowed: {name} must be >= 0"
+                    "{name} = {} {unit} is not allowed: {name} must be >= 0",
+                    Short(v)
                 ));
             }
         }
@@ -134,8 +141,29 @@ impl Params {
         if self.e >= self.r {
             return Err(format!(
                 "e = {} m is not allowed: the eccentricity must be smaller than the rolling radius R = {} m",
-                self.e, self.r
+                Short(self.e),
+                Short(self.r)
             ));
+        }
+        // The relative motion's rates bound the integrator's step (an explicit method
+        // needs about rate·H steps per communication step). Above MAX_RATE the guidance is
+        // effectively rigid for this model, and a step would cost thousands of stages.
+        let d = self.derived();
+        for (name, rate, unit, from) in [
+            ("omega", d.omega, "rad/s", "s, m1, m2, Theta, R"),
+            ("kappa", d.kappa, "1/s", "k, m1, m2, Theta, R"),
+        ] {
+            if !(rate <= MAX_RATE) {
+                return Err(format!(
+                    "{from} give {name} = {} {unit}, above {} {unit}: a relative motion that fast is rigid for this model and would make every step cost thousands of integrator stages (m1 = {} kg, m2 = {} kg, s = {} N/m, k = {} N.s/m)",
+                    Short(rate),
+                    Short(MAX_RATE),
+                    Short(self.m1),
+                    Short(self.m2),
+                    Short(self.s),
+                    Short(self.k)
+                ));
+            }
         }
         Ok(())
     }

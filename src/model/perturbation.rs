@@ -100,6 +100,7 @@ use super::exact::{contact_force, held, moving, Outputs, X_SCALE};
 use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
 use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
+use real_display::Short;
 
 /// Number of states of the augmented system.
 pub const N: usize = 8;
@@ -141,12 +142,12 @@ pub fn check(p: &Params) -> Result<(), String> {
         Ok(())
     } else {
         Err(format!(
-            "the perturbation solution needs an underdamped system, but lambda^2 = 4 omega^2 - kappa^2 = {:e} s^-2 <= 0 \
+            "the perturbation solution needs an underdamped system, but lambda^2 = 4 omega^2 - kappa^2 = {} s^-2 <= 0 \
              (kappa = k/m1 + k/m2* = {} s^-1 >= 2 omega = {} s^-1): the expansion of the paper has no meaning for \
              these parameters; reduce the damping k or use the exact solver",
-            d.lambda_sq,
-            d.kappa,
-            2.0 * d.omega
+            Short(d.lambda_sq),
+            Short(d.kappa),
+            Short(2.0 * d.omega)
         ))
     }
 }

@@ -92,6 +92,7 @@ use super::exact::{contact_force, Outputs};
 use super::fundamental::{acceleration, jerk, FundamentalMotion};
 use super::params::{Derived, Initial, Params, Torque};
 use super::rk::{IntegrationError, Stats};
+use real_display::Short;
 
 /// D = √((R²ω² − v²)² + (Rκv)²) and its two terms X = R²ω² − v², Y = Rκv.
 fn denominator<S: Scalar>(r: f64, d: &Derived, v: S) -> (S, S, S) {
@@ -191,8 +192,8 @@ pub fn check(p: &Params) -> Result<(), String> {
         Err(format!(
             "k = {} N.s/m is not allowed for the steady-state solution: without damping formula (17) \
              has an infinite amplitude at the resonance speed R*omega = {} m/s",
-            p.k,
-            p.derived().v_res
+            Short(p.k),
+            Short(p.derived().v_res)
         ))
     }
 }

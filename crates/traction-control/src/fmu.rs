@@ -196,7 +196,10 @@ impl Model for TractionControl {
         v.t_reach = params(&v).t_reach();
         let rtol = d.f64("tolerance")?;
         if !(rtol > 0.0 && rtol < 1.0) {
-            return Err(DecodeError::Invalid(format!("tolerance {rtol}")));
+            return Err(DecodeError::Invalid(format!(
+                "tolerance = {} is not in (0, 1)",
+                fmi_layer::Short(rtol)
+            )));
         }
         let t = d.f64("time")?;
         let v_meas_rate = d.f64("d(v_meas)/dt")?;

@@ -14,6 +14,7 @@
 //! States (z, T) start at (T0, T0).
 
 use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
+use real_display::Short;
 
 /// The controller's parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -60,14 +61,15 @@ impl Params {
         ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(format!(
-                    "{name} = {value} {unit} is not allowed: it must be > 0"
+                    "{name} = {} {unit} is not allowed: it must be > 0",
+                    Short(value)
                 ));
             }
         }
         if !(self.k_p.is_finite() && self.k_p >= 0.0) {
             return Err(format!(
                 "K_p = {} is not allowed: it must be >= 0",
-                self.k_p
+                Short(self.k_p)
             ));
         }
         Ok(())
@@ -80,13 +82,16 @@ impl Params {
         if self.t_min >= self.t_max {
             return Err(format!(
                 "T_min = {} N.m must be < T_max = {} N.m",
-                self.t_min, self.t_max
+                Short(self.t_min),
+                Short(self.t_max)
             ));
         }
         if !(self.t_min..=self.t_max).contains(&t0) {
             return Err(format!(
-                "T0 = {t0} N.m must lie within [T_min, T_max] = [{}, {}] N.m",
-                self.t_min, self.t_max
+                "T0 = {} N.m must lie within [T_min, T_max] = [{}, {}] N.m",
+                Short(t0),
+                Short(self.t_min),
+                Short(self.t_max)
             ));
         }
         Ok(())

@@ -121,6 +121,10 @@ impl Model for TractionDrive {
         params(v).validate()
     }
 
+    fn check_run(&self) -> Result<(), String> {
+        params(&self.v).check()
+    }
+
     fn set_tolerance(&mut self, tolerance: f64) {
         self.rtol = tolerance;
     }
@@ -218,7 +222,10 @@ impl Model for TractionDrive {
         set_calculated(&mut v);
         let rtol = d.f64("tolerance")?;
         if !(rtol > 0.0 && rtol < 1.0) {
-            return Err(DecodeError::Invalid(format!("tolerance {rtol}")));
+            return Err(DecodeError::Invalid(format!(
+                "tolerance = {} is not in (0, 1)",
+                fmi_layer::Short(rtol)
+            )));
         }
         let torque_rate = d.f64("dT_cmd/dt")?;
         let wheel_speed_rate = d.f64("d(wheel_speed)/dt")?;

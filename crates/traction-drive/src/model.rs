@@ -17,6 +17,10 @@
 //! whose closed form the tests use.
 
 use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
+use real_display::Short;
+
+/// The fastest rate (ω_c or d_c/J_m, 1/s) of the coupling mode the FMU accepts.
+pub const MAX_RATE: f64 = 1e5;
 
 /// The drive's parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,15 +45,39 @@ impl Params {
         ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(format!(
-                    "{name} = {value} {unit} is not allowed: it must be > 0"
+                    "{name} = {} {unit} is not allowed: it must be > 0",
+                    Short(value)
                 ));
             }
         }
         if !(self.d_c.is_finite() && self.d_c >= 0.0) {
             return Err(format!(
                 "d_c = {} N.m.s/rad is not allowed: it must be >= 0",
-                self.d_c
+                Short(self.d_c)
             ));
+        }
+        Ok(())
+    }
+
+    /// Refuses parameter sets whose coupling mode is too fast to integrate at any
+    /// communication step (called when the run starts, after each value's own checks).
+    pub fn check(&self) -> Result<(), String> {
+        // As for the wheelset: an explicit integrator needs about rate·H steps per
+        // communication step, and a coupling mode above MAX_RATE is rigid at any H.
+        for (name, rate, unit, from) in [
+            ("omega_c", self.omega_c(), "rad/s", "k_c and J_m"),
+            ("d_c/J_m", self.d_c / self.j_m, "1/s", "d_c and J_m"),
+        ] {
+            if !(rate <= MAX_RATE) {
+                return Err(format!(
+                    "{from} give {name} = {} {unit}, above {} {unit}: a coupling mode that fast is rigid for this model and would make every step cost thousands of integrator stages (J_m = {} kg.m2, k_c = {} N.m/rad, d_c = {} N.m.s/rad)",
+                    Short(rate),
+                    Short(MAX_RATE),
+                    Short(self.j_m),
+                    Short(self.k_c),
+                    Short(self.d_c)
+                ));
+            }
         }
         Ok(())
     }
