@@ -153,7 +153,7 @@ impl Params {
             ("omega", d.omega, "rad/s", "s, m1, m2, Theta, R"),
             ("kappa", d.kappa, "1/s", "k, m1, m2, Theta, R"),
         ] {
-            if !(rate <= MAX_RATE) {
+            if rate.is_nan() || rate > MAX_RATE {
                 return Err(format!(
                     "{from} give {name} = {} {unit}, above {} {unit}: a relative motion that fast is rigid for this model and would make every step cost thousands of integrator stages (m1 = {} kg, m2 = {} kg, s = {} N/m, k = {} N.s/m)",
                     Short(rate),

@@ -68,7 +68,7 @@ impl Params {
             ("omega_c", self.omega_c(), "rad/s", "k_c and J_m"),
             ("d_c/J_m", self.d_c / self.j_m, "1/s", "d_c and J_m"),
         ] {
-            if !(rate <= MAX_RATE) {
+            if rate.is_nan() || rate > MAX_RATE {
                 return Err(format!(
                     "{from} give {name} = {} {unit}, above {} {unit}: a coupling mode that fast is rigid for this model and would make every step cost thousands of integrator stages (J_m = {} kg.m2, k_c = {} N.m/rad, d_c = {} N.m.s/rad)",
                     Short(rate),
