@@ -1443,6 +1443,169 @@ mod tests {
         }
     }
 
+    /// A second model with another GUID whose values count themselves, so that a test
+    /// sees every clone (an FMU state holds one) freed.
+    #[derive(Clone, Copy, Default, Debug)]
+    struct OtherVariables;
+    impl VariableStore for OtherVariables {
+        const VARIABLES: &'static [VarInfo] = &[];
+        const MODEL_IDENTIFIER: &'static str = "Counted";
+        const GUID: &'static str = "{counted}";
+        const LOG_CATEGORIES: &'static [&'static str] =
+            &["logStatusError", "logStatusWarning", "logCalls", "logAll"];
+        const DEFAULT_TOLERANCE: f64 = 1e-6;
+        const CAN_INTERPOLATE_INPUTS: bool = false;
+        const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = 0;
+        const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = false;
+        fn lookup(_: BaseType, _: u32) -> Option<&'static VarInfo> {
+            None
+        }
+        fn get_real(&self, _: u32) -> Option<f64> {
+            None
+        }
+        fn set_real(&mut self, _: u32, _: f64) -> bool {
+            false
+        }
+        fn get_integer(&self, _: u32) -> Option<i32> {
+            None
+        }
+        fn set_integer(&mut self, _: u32, _: i32) -> bool {
+            false
+        }
+        fn encode(&self, _: &mut Encoder) {}
+        fn decode(_: &mut Decoder) -> Result<Self, DecodeError> {
+            Ok(OtherVariables)
+        }
+    }
+
+    static LIVE: std::sync::atomic::AtomicIsize = std::sync::atomic::AtomicIsize::new(0);
+
+    struct Counted(OtherVariables);
+    impl Clone for Counted {
+        fn clone(&self) -> Self {
+            Counted::new()
+        }
+    }
+    impl Drop for Counted {
+        fn drop(&mut self) {
+            LIVE.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+        }
+    }
+    impl Model for Counted {
+        type Variables = OtherVariables;
+        fn new() -> Self {
+            LIVE.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            Counted(OtherVariables)
+        }
+        fn variables(&self) -> &OtherVariables {
+            &self.0
+        }
+        fn variables_mut(&mut self) -> &mut OtherVariables {
+            &mut self.0
+        }
+        fn validate(_: &OtherVariables) -> Result<(), String> {
+            Ok(())
+        }
+        fn set_tolerance(&mut self, _: f64) {}
+        fn initialize(&mut self) {}
+        fn update_outputs(&mut self) {}
+        fn do_step(&mut self, _: f64, _: f64) -> Result<(), StepFailure> {
+            Ok(())
+        }
+        fn encode(&self, _: &mut Encoder) {}
+        fn decode(_: &mut Decoder, _: bool) -> Result<Self, DecodeError> {
+            Ok(Counted::new())
+        }
+    }
+
+    const CALLBACKS: fmi2CallbackFunctions = fmi2CallbackFunctions {
+        logger: None,
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: ptr::null_mut(),
+    };
+
+    unsafe fn new<M: Model>() -> fmi2Component {
+        let guid = CString::new(M::GUID).unwrap();
+        let c = unsafe {
+            instantiate::<M>(
+                c"i".as_ptr(),
+                fmi2Type_fmi2CoSimulation,
+                guid.as_ptr(),
+                ptr::null(),
+                &CALLBACKS,
+                0,
+                0,
+            )
+        };
+        assert!(!c.is_null());
+        c
+    }
+
+    unsafe fn state_of<M: Model>(c: fmi2Component) -> fmi2FMUstate {
+        let mut s: fmi2FMUstate = ptr::null_mut();
+        assert_eq!(unsafe { get_fmu_state::<M>(c, &mut s) }, fmi2Status_fmi2OK);
+        s
+    }
+
+    /// Both FMUs of a coupled run live in one process: each refuses the other's
+    /// instance and FMU state, and an FMU state of another instance of the same FMU.
+    #[test]
+    fn foreign_handles_are_refused() {
+        const E: fmi2Status = fmi2Status_fmi2Error;
+        unsafe {
+            let (a, b, b2) = (new::<Panicking>(), new::<Counted>(), new::<Counted>());
+            assert_eq!(enter_initialization_mode::<Counted>(a), E);
+            assert_eq!(enter_initialization_mode::<Panicking>(b), E);
+            let sa = state_of::<Panicking>(a);
+            let sb = state_of::<Counted>(b);
+            assert_eq!(set_fmu_state::<Counted>(b, sa), E);
+            assert_eq!(
+                set_fmu_state::<Counted>(b2, sb),
+                E,
+                "another instance's state"
+            );
+            let mut n = 0usize;
+            assert_eq!(serialized_fmu_state_size::<Counted>(b, sa, &mut n), E);
+            let mut p = sa;
+            assert_eq!(free_fmu_state::<Counted>(b, &mut p), E);
+            assert_eq!(p, sa, "a refused fmi2FreeFMUstate keeps the handle");
+            // A handle that is no FMU's at all: eight bytes, nothing after them.
+            let junk = Box::into_raw(Box::new(0x5742_4f47_4945_4931u64));
+            assert_eq!(enter_initialization_mode::<Counted>(junk.cast()), E);
+            assert_eq!(set_fmu_state::<Counted>(b, junk.cast()), E);
+            free_instance::<Counted>(junk.cast());
+            drop(Box::from_raw(junk));
+            // Each still works as itself.
+            assert_eq!(set_fmu_state::<Counted>(b, sb), fmi2Status_fmi2OK);
+            assert_eq!(enter_initialization_mode::<Counted>(b), fmi2Status_fmi2OK);
+            assert_eq!(enter_initialization_mode::<Panicking>(a), fmi2Status_fmi2OK);
+            for c in [b, b2] {
+                free_instance::<Counted>(c);
+            }
+            free_instance::<Panicking>(a);
+        }
+    }
+
+    /// fmi2FreeInstance frees the FMU states the importer did not free.
+    #[test]
+    fn free_instance_frees_the_states_it_handed_out() {
+        unsafe {
+            let c = new::<Counted>();
+            let mut kept = state_of::<Counted>(c);
+            let _left = [state_of::<Counted>(c), state_of::<Counted>(c)];
+            assert_eq!(free_fmu_state::<Counted>(c, &mut kept), fmi2Status_fmi2OK);
+            assert!(kept.is_null());
+            free_instance::<Counted>(c);
+        }
+        assert_eq!(
+            LIVE.load(std::sync::atomic::Ordering::SeqCst),
+            0,
+            "models leaked"
+        );
+    }
+
     #[test]
     fn a_panic_becomes_fmi2_fatal_and_only_free_instance_remains() {
         let callbacks = fmi2CallbackFunctions {

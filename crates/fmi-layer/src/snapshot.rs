@@ -119,6 +119,21 @@ impl Encoder {
     }
 }
 
+/// The payload of intact serialized bytes of the FMU with this GUID (for tests that
+/// forge states: a checksum guards against accidents, not against intent).
+pub fn payload<'a>(bytes: &'a [u8], guid: &str) -> Result<&'a [u8], DecodeError> {
+    let d = Decoder::open(bytes, guid)?;
+    Ok(&d.bytes[d.pos..])
+}
+
+/// Wraps a payload in the envelope, as [`Encoder::finish`] does.
+pub fn wrap(payload: &[u8], guid: &str) -> Vec<u8> {
+    Encoder {
+        buf: payload.to_vec(),
+    }
+    .finish(guid)
+}
+
 /// Reads the payload of a serialized state.
 pub struct Decoder<'a> {
     bytes: &'a [u8],

@@ -3,6 +3,7 @@
 //! table provides, so the FMI layer can check every access without knowing the model.
 
 use super::snapshot::{DecodeError, Decoder, Encoder};
+use super::Short;
 
 /// FMI 2.0 base type of a variable (Enumeration variables are accessed as Integer).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -117,11 +118,17 @@ impl VarInfo {
         let below = self.min.is_some_and(|m| value < m);
         let above = self.max.is_some_and(|m| value > m);
         if below || above {
-            let lo = self.min.map_or("-inf".to_string(), |m| format!("{m}"));
-            let hi = self.max.map_or("+inf".to_string(), |m| format!("{m}"));
+            let lo = self
+                .min
+                .map_or("-inf".to_string(), |m| Short(m).to_string());
+            let hi = self
+                .max
+                .map_or("+inf".to_string(), |m| Short(m).to_string());
             return Err(format!(
-                "{} = {value} is out of its range [{lo}, {hi}] {}",
-                self.name, self.unit
+                "{} = {} is out of its range [{lo}, {hi}] {}",
+                self.name,
+                Short(value),
+                self.unit
             ));
         }
         Ok(())

@@ -93,6 +93,103 @@ pub fn state_machine(s: &Subject) {
     assert_eq!(f.step(0.0, s.h), OK, "{}", f.last_message());
 }
 
+/// Every communication step size > 0 works before and after any other, also after
+/// fmi2Reset (the FMUs declare canHandleVariableCommunicationStepSize): a first step of
+/// 1e-20 s used to leave the integrator a step size that the next 5 ms step refused.
+pub fn every_step_size_works(s: &Subject) {
+    for tiny in [1e-300, 1e-20, 1e-17, 3e-16, 1e-9] {
+        for after_reset in [false, true] {
+            let f = s.started(0);
+            if after_reset {
+                assert_eq!(f.reset(), OK);
+                f.start();
+                s.excite(&f);
+            }
+            let mut t = 0.0;
+            for h in [tiny, s.h, tiny, tiny, s.h, 3.0 * s.h] {
+                assert_eq!(
+                    f.step(t, h),
+                    OK,
+                    "step of {h:e} s at t = {t:e} after a first step of {tiny:e} s (reset: {after_reset}): {}",
+                    f.last_message()
+                );
+                t += h;
+                assert!(f.get(s.outputs).iter().all(|x| x.is_finite()));
+            }
+        }
+    }
+}
+
+/// Whatever fmi2SerializeFMUstate writes deserializes, in every phase of a run, and
+/// restores it: the layout describes itself.
+pub fn states_of_every_phase_deserialize(s: &Subject) {
+    let f = s.fmu();
+    let round_trip = |phase: &str| {
+        let st = f.get_state();
+        let bytes = f.serialize(st);
+        let back = f
+            .deserialize(&bytes)
+            .unwrap_or_else(|_| panic!("{phase}: {}", f.last_message()));
+        assert_eq!(f.set_state(back), OK, "{phase}: {}", f.last_message());
+        assert_eq!(f.serialize(back), bytes, "{phase}: not the same state");
+        f.free_state(back);
+        f.free_state(st);
+    };
+    round_trip("Instantiated");
+    assert_eq!(f.setup(None), OK);
+    assert_eq!(f.enter_init(), OK);
+    round_trip("InitializationMode");
+    f.get(s.outputs);
+    round_trip("InitializationMode, outputs read");
+    assert_eq!(f.exit_init(), OK, "{}", f.last_message());
+    round_trip("StepComplete at the start");
+    s.excite(&f);
+    round_trip("StepComplete, input set");
+    s.run(&f, 0, 10);
+    round_trip("StepComplete after steps");
+    assert_eq!(f.terminate(), OK);
+    round_trip("Terminated");
+}
+
+/// A serialized state forged with a valid checksum is refused when no call sequence
+/// could have produced it: an instance state these FMUs never hand a state out in
+/// (StepInProgress, StepCanceled, Error, Fatal, no state at all), or a last successful
+/// time other than the time.
+pub fn forged_states_are_refused(s: &Subject) {
+    use fmi_layer::snapshot;
+    let f = s.started(10);
+    let st = f.get_state();
+    let bytes = f.serialize(st);
+    let payload = snapshot::payload(&bytes, s.guid).expect("an intact state");
+    let forge = |edit: &dyn Fn(&mut Vec<u8>)| {
+        let mut p = payload.to_vec();
+        edit(&mut p);
+        snapshot::wrap(&p, s.guid)
+    };
+    assert!(f.deserialize(&forge(&|_| ())).is_ok(), "the unforged state");
+    // Payload: instance state code (u64), time, last successful time, ...
+    for code in [0u64, 8, 32, 128, 256, 3] {
+        let bad = forge(&|p| p[..8].copy_from_slice(&code.to_le_bytes()));
+        assert_eq!(
+            f.deserialize(&bad),
+            Err(ERROR),
+            "instance state code {code}"
+        );
+        assert!(
+            f.last_message().contains("state code"),
+            "{}",
+            f.last_message()
+        );
+    }
+    let bad = forge(&|p| p[16..24].copy_from_slice(&1e9f64.to_le_bytes()));
+    assert_eq!(
+        f.deserialize(&bad),
+        Err(ERROR),
+        "lastSuccessfulTime != time"
+    );
+    f.free_state(st);
+}
+
 /// Every refused call returns fmi2Error, logs why, and changes nothing: a run with the
 /// refused calls interleaved equals a run without them bit for bit.
 pub fn refused_calls_change_nothing(s: &Subject) {

@@ -81,6 +81,18 @@ macro_rules! conformance_tests {
             $crate::checks::reset_reproduces_a_fresh_run(&$subject);
         }
         #[test]
+        fn every_step_size_works_before_and_after_any_other() {
+            $crate::checks::every_step_size_works(&$subject);
+        }
+        #[test]
+        fn a_state_of_every_phase_deserializes() {
+            $crate::checks::states_of_every_phase_deserialize(&$subject);
+        }
+        #[test]
+        fn forged_states_are_refused() {
+            $crate::checks::forged_states_are_refused(&$subject);
+        }
+        #[test]
         fn instances_are_independent_across_threads() {
             $crate::checks::instances_are_independent_across_threads(&$subject);
         }

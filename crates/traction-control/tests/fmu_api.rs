@@ -134,3 +134,47 @@ fn solver_statistics_are_logged_on_request() {
         .iter()
         .any(|l| l.category == "logSolver" && l.message.contains("DOP853")));
 }
+
+/// The probe's gap 5: tau = 1e-9 s made every step take 0.27 s. A torque loop faster
+/// than the declared 0.1 ms is refused by name; at that bound the integrator takes a few
+/// steps per communication step, not millions.
+#[test]
+fn a_torque_loop_too_fast_to_integrate_is_refused_and_the_fastest_allowed_is_cheap() {
+    for tau in [1e-9, 1e-12, 5e-324] {
+        let f = S.fmu();
+        assert_eq!(f.set(&[vr::tau], &[tau]), ERROR);
+        let m = f.last_message();
+        assert!(
+            m.starts_with("fmi2SetReal: tau = ") && m.contains("[0.0001, 100] s"),
+            "{m}"
+        );
+    }
+    let f = S.fmu();
+    assert_eq!(f.set(&[vr::tau], &[1e-4]), OK);
+    f.start();
+    f.run(0, S.h, 100, S.outputs);
+    let steps = traction_control_internal_steps(&f);
+    assert!(
+        steps < 100 * 200,
+        "{steps} internal steps for 100 communication steps"
+    );
+}
+
+/// Accepted internal steps so far, from the logSolver line of one more step.
+fn traction_control_internal_steps(f: &Fmu) -> u64 {
+    assert_eq!(f.debug_logging(true), OK);
+    f.clear_logs();
+    assert_eq!(f.step(100.0 * S.h, S.h), OK);
+    let line = f
+        .logs()
+        .into_iter()
+        .find(|l| l.category == "logSolver")
+        .expect("a logSolver line")
+        .message;
+    let after = line.split("): ").nth(1).expect("statistics");
+    after
+        .split(' ')
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"))
+}

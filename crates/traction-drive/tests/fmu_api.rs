@@ -169,3 +169,32 @@ fn solver_statistics_are_logged_on_request() {
         .iter()
         .any(|l| l.category == "logSolver" && l.message.contains("DOP853")));
 }
+
+/// The probe's gap 3: J_m = 5e-324 gave five fmi2OK steps with omega_c = inf. Values
+/// outside the declared ranges are refused by name; in range, a coupling mode too fast
+/// to integrate is refused at initialization.
+#[test]
+fn extreme_parameters_are_refused_by_name() {
+    for (v, x, name) in [
+        (vr::J_m, 5e-324, "J_m"),
+        (vr::J_m, 1e300, "J_m"),
+        (vr::k_c, 1e300, "k_c"),
+        (vr::d_c, 1e300, "d_c"),
+        (vr::T_cmd, 1e308, "T_cmd"),
+        (vr::wheel_speed, -1e308, "wheel_speed"),
+    ] {
+        let f = S.fmu();
+        assert_eq!(f.set(&[v], &[x]), fmi_testkit::ERROR, "{name}");
+        assert!(f.last_message().contains(name), "{}", f.last_message());
+    }
+    let f = S.fmu();
+    assert_eq!(f.setup(None), OK);
+    assert_eq!(f.enter_init(), OK);
+    assert_eq!(f.set(&[vr::J_m, vr::k_c], &[1e-3, 1e9]), OK);
+    assert_eq!(f.exit_init(), fmi_testkit::ERROR);
+    assert!(
+        f.last_message().contains("omega_c = "),
+        "{}",
+        f.last_message()
+    );
+}
