@@ -47,7 +47,7 @@ fn a_state_serialized_after_any_solver_change_deserializes() {
                 &format!("InitializationMode, solver {from} read, then {to}"),
             );
             assert_eq!(f.exit_init(), OK, "{}", f.last_message());
-            f.run(0, 0.005, 5, &OUTPUTS);
+            f.run(0, 0.005, 5, OUTPUTS);
             round_trip(&f, &format!("solver {to} after steps"));
         }
     }
@@ -88,7 +88,7 @@ fn extreme_values_are_refused_by_name_and_nothing_non_finite_is_served() {
                 refused += 1;
                 continue;
             }
-            let (st, values) = f.try_get(&OUTPUTS);
+            let (st, values) = f.try_get(OUTPUTS);
             assert!(
                 st != OK || values.iter().all(|y| y.is_finite()),
                 "{name} = {x:e}"
@@ -103,7 +103,7 @@ fn extreme_values_are_refused_by_name_and_nothing_non_finite_is_served() {
                 if st != OK {
                     break;
                 }
-                let y = f.get(&OUTPUTS);
+                let y = f.get(OUTPUTS);
                 assert!(y.iter().all(|y| y.is_finite()), "{name} = {x:e}: {y:?}");
             }
         }
