@@ -227,3 +227,22 @@ fn messages_are_short_and_name_the_call() {
     assert!(f.last_message().contains("communicationStepSize = -1e300"));
     assert!(f.last_message().len() < 100, "{}", f.last_message());
 }
+
+/// fmuType is a C enum: -1 was reported as 4294967295; the trace printed Rust's
+/// `Some("file:///…")`.
+#[test]
+fn instantiate_messages_speak_c() {
+    let api = fmi_testkit::api!(wheelset_bogie);
+    let (made, log) = Fmu::instantiate_log(api, GUID, -1, false);
+    assert!(!made);
+    let m = &log.last().expect("a refusal is logged").message;
+    assert!(m.contains("fmuType = -1 is not supported"), "{m}");
+    let (made, log) = Fmu::instantiate_log(api, GUID, 1, true);
+    assert!(made);
+    let trace = &log.first().expect("the call trace").message;
+    assert!(
+        trace.contains("fmuResourceLocation=\"file:///tmp/fmi-testkit/resources\" -> /tmp/fmi-testkit/resources")
+            && !trace.contains("Some("),
+        "{trace}"
+    );
+}

@@ -271,6 +271,42 @@ impl Fmu {
         })
     }
 
+    /// Instantiates with any fmuType and loggingOn, frees the instance if there is
+    /// one, and returns whether it was created and what was logged (the log of a
+    /// refused fmi2Instantiate, or the call trace of an accepted one).
+    pub fn instantiate_log(
+        api: Api,
+        guid: &str,
+        fmu_type: i32,
+        logging_on: bool,
+    ) -> (bool, Vec<LogLine>) {
+        let env = Box::new(Env::default());
+        let callbacks = fmi2CallbackFunctions {
+            logger: logger_fn(),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: &*env as *const Env as *mut c_void,
+        };
+        let guid = CString::new(guid).unwrap();
+        let c = unsafe {
+            (api.instantiate.expect("instantiate"))(
+                c"logged".as_ptr(),
+                fmu_type as fmi2Type,
+                guid.as_ptr(),
+                c"file:///tmp/fmi-testkit/resources".as_ptr(),
+                &callbacks,
+                0,
+                logging_on as fmi2Boolean,
+            )
+        };
+        if !c.is_null() {
+            unsafe { (api.free_instance.expect("free_instance"))(c) };
+        }
+        let lines = env.lines.lock().unwrap().clone();
+        (!c.is_null(), lines)
+    }
+
     /// Instantiates, panicking when refused.
     pub fn new(api: Api, guid: &str) -> Fmu {
         Fmu::try_new(api, "instance under test", guid).expect("fmi2Instantiate refused")
