@@ -63,6 +63,9 @@ from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d  # noqa: E402
 from scipy.signal import hilbert  # noqa: E402
 
+# Formula (17) and the contact-force amplitude: the study's, in the package beside.
+from wheelsetbogie.formula17 import ModelConstants  # noqa: E402
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 FMU_NAME = "WheelsetBogie.fmu"
 MS_TO_KMH = 3.6
@@ -219,61 +222,6 @@ def crests(signal: np.ndarray, slow_mean: np.ndarray) -> tuple[np.ndarray, np.nd
     with np.errstate(divide="ignore", invalid="ignore"):
         shift = np.where(curvature < 0, 0.5 * (left - right) / curvature, 0.0)
     return i + shift, mid - 0.25 * (left - right) * shift
-
-
-@dataclass
-class ModelConstants:
-    """The parameters and the derived quantities of formula (17) (SI units)."""
-
-    p: dict[str, float]
-
-    @property
-    def m2_eff(self) -> float:
-        """Effective wheelset mass m2* = m2 + Theta/R^2."""
-        return self.p["m2"] + self.p["Theta"] / self.p["R"] ** 2
-
-    @property
-    def omega1_sq(self) -> float:
-        """omega1^2 = s/m1."""
-        return self.p["s"] / self.p["m1"]
-
-    @property
-    def omega_sq(self) -> float:
-        """omega^2 = s/m1 + s/m2*."""
-        return self.omega1_sq + self.p["s"] / self.m2_eff
-
-    @property
-    def kappa1(self) -> float:
-        """kappa1 = k/m1."""
-        return self.p["k"] / self.p["m1"]
-
-    @property
-    def kappa(self) -> float:
-        """kappa = k/m1 + k/m2* (the corrected kappa2)."""
-        return self.kappa1 + self.p["k"] / self.m2_eff
-
-    def epsilon(self, e: float | None = None) -> float:
-        """epsilon = e m2 R/(m2 R^2 + Theta), for the FMU's e or the one given."""
-        p = self.p
-        e = p["e"] if e is None else e
-        return e * p["m2"] * p["R"] / (p["m2"] * p["R"] ** 2 + p["Theta"])
-
-    def x_amplitude(self, v, e: float | None = None):
-        """Formula (17): A(v) = eps R v^2 / sqrt((R^2 w^2 - v^2)^2 + (R kappa v)^2) [m]."""
-        R, v = self.p["R"], np.asarray(v, dtype=float)
-        return self.epsilon(e) * R * v**2 / np.hypot(R**2 * self.omega_sq - v**2,
-                                                     R * self.kappa * v)
-
-    def force_amplitude(self, v, e: float | None = None):
-        """Amplitude of the contact force that goes with (17) [N].
-
-        |F_h| = Theta eps v^2 sqrt((R^2 w1^2 - v^2)^2 + (R kappa1 v)^2)
-                / (R^3 sqrt((R^2 w^2 - v^2)^2 + (R kappa v)^2)).
-        """
-        R, v = self.p["R"], np.asarray(v, dtype=float)
-        num = np.hypot(R**2 * self.omega1_sq - v**2, R * self.kappa1 * v)
-        den = np.hypot(R**2 * self.omega_sq - v**2, R * self.kappa * v)
-        return self.p["Theta"] * self.epsilon(e) * v**2 * num / (R**3 * den)
 
 
 @dataclass
