@@ -9,6 +9,8 @@
 //!   pictures in `docs/` that the README and the FMU's documentation show
 //! - `bench`: time the FMU in-process through the C ABI (the `bench` crate), scipy's
 //!   solve_ivp and fmpy (`python/bench.py`); prints one table
+//! - `study --vehicle FILE.toml [--out DIR]`: the allowed-GPE study of any vehicle
+//!   (`python -m wheelsetbogie.study`); exits with the study's status (2: bad input)
 //! - `test`: everything the README's test command promises: install what is missing,
 //!   run the Rust tests, package the FMU, run the Python tests in real importers
 //!
@@ -68,9 +70,10 @@ fn main() -> ExitCode {
         Some("demo") => demo(&args[1..]),
         Some("bench") => bench(),
         Some("coupled") => coupled(&args[1..]),
+        Some("study") => return study(&args[1..]),
         Some("test") => test(),
         Some("prereqs") => prerequisites(),
-        _ => Err("usage: cargo xtask <fmu|demo|coupled|bench|test|prereqs>\n  fmu    build and package target/fmu/{TractionDrive,TractionControl,WheelsetBogie}.fmu\n  demo   build, simulate, write the report results/index.html (plots, CSV) and print a summary\n  coupled  the coupled system (wheelset + drive + controller): run-up scenario and convergence table\n  bench  time the FMU through the C ABI, scipy and fmpy; print one table\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang and the Python environment only".into()),
+        _ => Err("usage: cargo xtask <fmu|demo|coupled|study|bench|test|prereqs>\n  fmu    build and package target/fmu/{TractionDrive,TractionControl,WheelsetBogie}.fmu\n  demo   build, simulate, write the report results/index.html (plots, CSV) and print a summary\n  coupled  the coupled system (wheelset + drive + controller): run-up scenario and convergence table\n  study  --vehicle FILE.toml [--out DIR]: the allowed-GPE study of any vehicle\n  bench  time the FMU through the C ABI, scipy and fmpy; print one table\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang and the Python environment only".into()),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
@@ -200,7 +203,7 @@ fn ensure_venv() -> Result {
     let wanted = std::fs::read_to_string(&req).map_err(|e| format!("{}: {e}", req.display()))?;
     let stamp = venv_dir().join("requirements.installed");
     if python().exists() && std::fs::read_to_string(&stamp).ok().as_deref() == Some(&wanted) {
-        return Ok(());
+        return link_python_package();
     }
     let base = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
     if !python().exists() {
@@ -222,6 +225,23 @@ fn ensure_venv() -> Result {
         .args(["-m", "pip", "install", "--quiet", "-r"])
         .arg(&req))?;
     std::fs::write(&stamp, wanted).map_err(|e| e.to_string())?;
+    link_python_package()
+}
+
+/// Puts `python/` on the venv's import path with a `.pth` file (what an editable
+/// install does, without a build backend to fetch), so `python -m wheelsetbogie.study`
+/// works from any directory.
+fn link_python_package() -> Result {
+    let out = Command::new(python())
+        .args(["-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"])
+        .output()
+        .map_err(|e| format!("cannot run the venv's python: {e}"))?;
+    let site = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
+    let pth = site.join("wheelsetbogie.pth");
+    let line = format!("{}\n", root().join("python").display());
+    if std::fs::read_to_string(&pth).ok().as_deref() != Some(line.as_str()) {
+        std::fs::write(&pth, line).map_err(|e| format!("{}: {e}", pth.display()))?;
+    }
     Ok(())
 }
 
@@ -514,9 +534,47 @@ fn bench() -> Result {
         .arg(&reference))
 }
 
+/// The allowed-GPE study (`python -m wheelsetbogie.study`) on the freshly built FMU.
+/// Relative paths are the caller's (cargo keeps the working directory); the study's
+/// exit status is passed on, so a bad vehicle file exits 2.
+fn study(args: &[String]) -> ExitCode {
+    let fmu = match ensure_venv().and_then(|()| fmu()) {
+        Ok(fmu) => fmu,
+        Err(e) => {
+            eprintln!("xtask: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let status = Command::new(python())
+        .args(["-m", "wheelsetbogie.study", "--fmu"])
+        .arg(&fmu)
+        .args(args)
+        .status();
+    match status {
+        Ok(s) => ExitCode::from(s.code().map_or(1, |c| c.clamp(0, 255) as u8)),
+        Err(e) => {
+            eprintln!("xtask: cannot start the study: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 fn test() -> Result {
     prerequisites()?;
     run(cargo().args(["test", "--workspace", "--all-targets"]))?;
+    // The Python package's lint and type checks (seconds; the caches live in target/).
+    let package = root().join("python").join("wheelsetbogie");
+    let config = root().join("python").join("pyproject.toml");
+    run(Command::new(python())
+        .args(["-m", "ruff", "check", "--no-cache", "--config"])
+        .arg(&config)
+        .arg(&package))?;
+    run(Command::new(python())
+        .args(["-m", "mypy", "--config-file"])
+        .arg(&config)
+        .arg("--cache-dir")
+        .arg(target_dir().join("mypy_cache"))
+        .arg(&package))?;
     let fmu = fmu()?;
     run(Command::new(python())
         .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
