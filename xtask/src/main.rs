@@ -11,6 +11,8 @@
 //!   solve_ivp and fmpy (`python/bench.py`); prints one table
 //! - `study --vehicle FILE.toml [--out DIR]`: the allowed-GPE study of any vehicle
 //!   (`python -m wheelsetbogie.study`); exits with the study's status (2: bad input)
+//! - `fuzz`: a bounded libFuzzer campaign (`fuzz/`, cargo-fuzz) on each of the six fuzz
+//!   targets; prints executions, corpus size and the distinct crashes
 //! - `test`: everything the README's test command promises: install what is missing,
 //!   run the Rust tests, package the FMU, run the Python tests in real importers
 //!
@@ -72,8 +74,9 @@ fn main() -> ExitCode {
         Some("coupled") => coupled(&args[1..]),
         Some("study") => return study(&args[1..]),
         Some("test") => test(),
+        Some("fuzz") => fuzz(&args[1..]),
         Some("prereqs") => prerequisites(),
-        _ => Err("usage: cargo xtask <fmu|demo|coupled|study|bench|test|prereqs>\n  fmu    build and package target/fmu/{TractionDrive,TractionControl,WheelsetBogie}.fmu\n  demo   build, simulate, write the report results/index.html (plots, CSV) and print a summary\n  coupled  the coupled system (wheelset + drive + controller): run-up scenario and convergence table\n  study  --vehicle FILE.toml [--out DIR]: the allowed-GPE study of any vehicle\n  bench  time the FMU through the C ABI, scipy and fmpy; print one table\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang and the Python environment only".into()),
+        _ => Err("usage: cargo xtask <fmu|demo|coupled|study|bench|test|prereqs>\n  fmu    build and package target/fmu/{TractionDrive,TractionControl,WheelsetBogie}.fmu\n  demo   build, simulate, write the report results/index.html (plots, CSV) and print a summary\n  coupled  the coupled system (wheelset + drive + controller): run-up scenario and convergence table\n  study  --vehicle FILE.toml [--out DIR]: the allowed-GPE study of any vehicle\n  bench  time the FMU through the C ABI, scipy and fmpy; print one table\n  test   install what is missing, run all Rust and Python tests\n  fuzz   [--seconds N] [--targets a,b] [--update-seeds]: a bounded libFuzzer campaign on every fuzz target\n  prereqs  install libclang and the Python environment only".into()),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
@@ -233,7 +236,10 @@ fn ensure_venv() -> Result {
 /// works from any directory.
 fn link_python_package() -> Result {
     let out = Command::new(python())
-        .args(["-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"])
+        .args([
+            "-c",
+            "import sysconfig; print(sysconfig.get_paths()['purelib'])",
+        ])
         .output()
         .map_err(|e| format!("cannot run the venv's python: {e}"))?;
     let site = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim());
@@ -642,6 +648,262 @@ fn variables_table(template: &str) -> Result<String> {
     Ok(format!(
         "<table>\n<tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n{rows}</table>"
     ))
+}
+
+/// The libFuzzer targets of `fuzz/Cargo.toml`: each FMU's call sequences and its
+/// mutated serialized states.
+const FUZZ_TARGETS: [&str; 6] = [
+    "wheelset_calls",
+    "wheelset_states",
+    "drive_calls",
+    "drive_states",
+    "control_calls",
+    "control_states",
+];
+
+/// What one target's campaign did.
+struct Campaign {
+    target: String,
+    executions: u64,
+    corpus: u64,
+    seconds: u64,
+    crashes: Vec<(String, usize, PathBuf)>,
+}
+
+/// `cargo xtask fuzz [--seconds N] [--targets a,b] [--update-seeds]`: builds the
+/// targets with cargo-fuzz (on stable through RUSTC_BOOTSTRAP=1: cargo-fuzz needs
+/// `-Z` sanitizer flags), runs each for N seconds (default 20) in libFuzzer's fork mode
+/// so that a crash does not end the campaign, replays every crash to name the
+/// invariant it broke, and prints one table. Fails when anything crashed.
+fn fuzz(args: &[String]) -> Result {
+    let mut seconds = 20u64;
+    let mut targets: Vec<String> = FUZZ_TARGETS.iter().map(|s| s.to_string()).collect();
+    let mut update_seeds = false;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--seconds" => {
+                seconds = it
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .ok_or("--seconds needs a whole number of seconds")?
+            }
+            "--targets" => {
+                targets = it
+                    .next()
+                    .ok_or("--targets needs a comma-separated list")?
+                    .split(',')
+                    .map(str::to_string)
+                    .collect();
+                if let Some(t) = targets.iter().find(|t| !FUZZ_TARGETS.contains(&t.as_str())) {
+                    return Err(format!(
+                        "unknown fuzz target {t}; the targets are {}",
+                        FUZZ_TARGETS.join(", ")
+                    ));
+                }
+            }
+            "--update-seeds" => update_seeds = true,
+            other => {
+                return Err(format!(
+                    "unknown option {other} (fuzz [--seconds N] [--targets a,b] [--update-seeds])"
+                ))
+            }
+        }
+    }
+    let has_cargo_fuzz = cargo()
+        .args(["fuzz", "--version"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_cargo_fuzz {
+        eprintln!("xtask: cargo-fuzz is missing; installing it from crates.io");
+        run(cargo().args(["install", "cargo-fuzz", "--locked"]))?;
+    }
+    let fuzz_dir = root().join("fuzz");
+    let work = target_dir().join("fuzz");
+    run(cargo()
+        .current_dir(&fuzz_dir)
+        .env("RUSTC_BOOTSTRAP", "1")
+        .args(["fuzz", "build", "--target-dir"])
+        .arg(&work))?;
+    let host = String::from_utf8_lossy(
+        &Command::new("rustc")
+            .arg("-vV")
+            .output()
+            .map_err(|e| format!("rustc -vV: {e}"))?
+            .stdout,
+    )
+    .lines()
+    .find_map(|l| l.strip_prefix("host: ").map(str::to_string))
+    .ok_or("rustc -vV names no host triple")?;
+    let bin_dir = work.join(&host).join("release");
+    let mut results = Vec::new();
+    for t in &targets {
+        results.push(fuzz_one(
+            &bin_dir.join(t),
+            t,
+            &fuzz_dir,
+            &work,
+            seconds,
+            update_seeds,
+        )?);
+    }
+    println!("\nfuzz campaign, {seconds} s per target (libFuzzer fork mode, AddressSanitizer + LeakSanitizer):");
+    println!(
+        "{:<16} {:>11} {:>7} {:>6} {:>8}",
+        "target", "executions", "corpus", "time", "crashes"
+    );
+    let mut any = false;
+    for c in &results {
+        let n: usize = c.crashes.iter().map(|x| x.1).sum();
+        println!(
+            "{:<16} {:>11} {:>7} {:>5}s {:>8}",
+            c.target, c.executions, c.corpus, c.seconds, n
+        );
+        for (sig, count, example) in &c.crashes {
+            any = true;
+            println!(
+                "    {count:>3} x {sig}\n          e.g. {}",
+                example.display()
+            );
+        }
+    }
+    println!(
+        "replay one: {}/<target> <file>; the panic message lists the calls",
+        bin_dir.display()
+    );
+    if any {
+        Err("the fuzz campaign found failures (above)".into())
+    } else {
+        Ok(())
+    }
+}
+
+fn fuzz_one(
+    bin: &Path,
+    target: &str,
+    fuzz_dir: &Path,
+    work: &Path,
+    seconds: u64,
+    update_seeds: bool,
+) -> Result<Campaign> {
+    let seeds = fuzz_dir.join("corpus").join(target);
+    let corpus = work.join("corpus").join(target);
+    let artifacts = work.join("artifacts").join(target);
+    let _ = std::fs::remove_dir_all(&artifacts);
+    for d in [&seeds, &corpus, &artifacts] {
+        std::fs::create_dir_all(d).map_err(|e| format!("{}: {e}", d.display()))?;
+    }
+    eprintln!("xtask: fuzzing {target} for {seconds} s");
+    let out = Command::new(bin)
+        .args([
+            "-fork=1",
+            "-ignore_crashes=1",
+            "-ignore_timeouts=1",
+            "-ignore_ooms=1",
+            "-timeout=10",
+            "-rss_limit_mb=2048",
+            "-max_len=2048",
+        ])
+        .arg(format!("-max_total_time={seconds}"))
+        .arg(format!("-artifact_prefix={}/", artifacts.display()))
+        .arg(&corpus)
+        .arg(&seeds)
+        .output()
+        .map_err(|e| format!("cannot start {}: {e}", bin.display()))?;
+    let log = String::from_utf8_lossy(&out.stderr);
+    // Fork mode's status lines: "#1234: cov: .. ft: .. corp: 56 exec/s: .. oom/timeout/crash: 0/0/3 time: 20s ..".
+    let field = |line: &str, key: &str| -> Option<u64> {
+        let rest = line.split(key).nth(1)?.trim_start();
+        rest.split(|c: char| !c.is_ascii_digit())
+            .next()?
+            .parse()
+            .ok()
+    };
+    let status = log
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('#') && l.contains("corp:"))
+        .unwrap_or("");
+    let executions = status
+        .trim_start_matches('#')
+        .split(':')
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    let corpus_size = field(status, "corp:").unwrap_or(0);
+    let time = field(status, "time:").unwrap_or(seconds);
+    let mut crashes: Vec<(String, usize, PathBuf)> = Vec::new();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&artifacts)
+        .map_err(|e| e.to_string())?
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    files.sort();
+    for f in files.iter().take(60) {
+        let sig = crash_signature(bin, f);
+        match crashes.iter_mut().find(|c| c.0 == sig) {
+            Some(c) => c.1 += 1,
+            None => crashes.push((sig, 1, f.clone())),
+        }
+    }
+    if update_seeds {
+        // A minimal set of small inputs with the coverage of the campaign's corpus.
+        let fresh = work.join("seeds-new").join(target);
+        let _ = std::fs::remove_dir_all(&fresh);
+        std::fs::create_dir_all(&fresh).map_err(|e| e.to_string())?;
+        run(Command::new(bin)
+            .args(["-merge=1", "-max_len=512"])
+            .arg(&fresh)
+            .arg(&corpus)
+            .arg(&seeds))?;
+        // Committed seeds stay small: the 32 longest inputs (the deepest programs).
+        let mut kept: Vec<(u64, PathBuf)> = std::fs::read_dir(&fresh)
+            .map_err(|e| e.to_string())?
+            .flatten()
+            .map(|e| (e.metadata().map_or(0, |m| m.len()), e.path()))
+            .collect();
+        kept.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+        for (_, p) in kept.iter().skip(32) {
+            let _ = std::fs::remove_file(p);
+        }
+        let _ = std::fs::remove_dir_all(&seeds);
+        std::fs::rename(&fresh, &seeds).map_err(|e| e.to_string())?;
+    }
+    Ok(Campaign {
+        target: target.to_string(),
+        executions,
+        corpus: corpus_size,
+        seconds: time,
+        crashes,
+    })
+}
+
+/// What a crash input breaks, replayed once: the harness's invariant line, or the
+/// sanitizer's or libFuzzer's verdict; digits dropped so that crashes group.
+fn crash_signature(bin: &Path, input: &Path) -> String {
+    let Ok(out) = Command::new(bin).arg("-timeout=10").arg(input).output() else {
+        return "could not replay".into();
+    };
+    let log = String::from_utf8_lossy(&out.stderr);
+    let line = log
+        .lines()
+        .find(|l| l.starts_with("fuzz invariant"))
+        .or_else(|| log.lines().find(|l| l.contains("ERROR: LeakSanitizer")))
+        .or_else(|| log.lines().find(|l| l.contains("ERROR: AddressSanitizer")))
+        .or_else(|| {
+            log.lines()
+                .find(|l| l.contains("ALARM: working on the last Unit"))
+                .map(|_| "timeout (a single input ran over 10 s)")
+        })
+        .unwrap_or(if out.status.success() {
+            "does not reproduce"
+        } else {
+            "crash without a message"
+        });
+    line.chars()
+        .filter(|c| !c.is_ascii_digit())
+        .take(160)
+        .collect()
 }
 
 #[cfg(test)]

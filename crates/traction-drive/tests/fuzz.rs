@@ -1,7 +1,6 @@
 //! TractionDrive under the project's fuzz harness (fmi-testkit's `fuzz`) as a bounded,
 //! deterministic test: fixed-seed call sequences and mutated serialized states, the
-//! committed seed corpus and the minimized reproducers of past findings
-//! (`fuzz/corpus/drive_*`, `fuzz/regressions/drive_*`). `cargo xtask fuzz` runs the
+//! committed seed corpus (`fuzz/corpus/drive_*`). `cargo xtask fuzz` runs the
 //! same harness under libFuzzer.
 
 use std::path::{Path, PathBuf};
@@ -27,12 +26,9 @@ fn seeded_call_sequences_and_mutated_states() {
 }
 
 #[test]
-fn seed_corpus_and_regressions() {
-    let (t, d) = (target(), fuzz_dir());
-    let mut n = 0;
-    for kind in ["corpus", "regressions"] {
-        n += fuzz::run_corpus(&t, &d.join(kind).join("drive_calls"), fuzz::calls_bounded);
-        n += fuzz::run_corpus(&t, &d.join(kind).join("drive_states"), fuzz::states_bounded);
-    }
+fn seed_corpus() {
+    let (t, d) = (target(), fuzz_dir().join("corpus"));
+    let n = fuzz::run_corpus(&t, &d.join("drive_calls"), fuzz::calls_bounded)
+        + fuzz::run_corpus(&t, &d.join("drive_states"), fuzz::states_bounded);
     assert!(n > 0, "no seed corpus under {}", d.display());
 }

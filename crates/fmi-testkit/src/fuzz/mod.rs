@@ -285,6 +285,8 @@ fn states_with(t: &Target, data: &[u8], huge: bool) {
             owner,
             k: unknown,
         });
+        r.trace
+            .push(format!("-- that is state#{}", r.pool.len() - 1));
         r.check_state_serializes(s);
         let st = r.call(
             F::FmuState,
@@ -557,6 +559,19 @@ fn step_size(inp: &mut Input, h: f64, huge: bool) -> (f64, bool) {
     (x, false)
 }
 
+/// Where two byte strings first differ, for messages.
+fn first_difference(a: &[u8], b: &[u8]) -> String {
+    let i = a.iter().zip(b).take_while(|(x, y)| x == y).count();
+    let show = |v: &[u8]| hex(&v[i.min(v.len())..(i + 16).min(v.len())]);
+    format!(
+        "lengths {} and {}, first difference at byte {i}: {} vs {}",
+        a.len(),
+        b.len(),
+        show(a),
+        show(b)
+    )
+}
+
 /// Longest run of decimal digits in `s`.
 fn digit_run(s: &str) -> usize {
     let (mut best, mut cur) = (0, 0);
@@ -704,6 +719,18 @@ impl<'t> Run<'t> {
         Some(bytes)
     }
 
+    /// A pool state's bytes through the instance that made it (an FMU may refuse
+    /// another instance's state), when that instance allows the FMU-state functions.
+    fn serialize_by_owner(&self, s: fmi2FMUstate) -> Option<Vec<u8>> {
+        let owner = self.pool.iter().find(|p| p.ptr == s)?.owner;
+        let slot = self.slots.iter().find(|x| x.id == owner)?;
+        let f = slot.fmu.as_ref()?;
+        slot.k
+            .states
+            .within(allowed(F::FmuState))
+            .then(|| self.serialize_raw(f, s))
+    }
+
     fn serialize_raw(&self, f: &Fmu, s: fmi2FMUstate) -> Vec<u8> {
         let mut n = 0usize;
         let st = unsafe { (f.api.serialized_fmu_state_size.unwrap())(f.c, s, &mut n) };
@@ -743,7 +770,7 @@ impl<'t> Run<'t> {
     ) -> fmi2Status {
         self.trace.push(format!("{}: {desc}", self.name()));
         let before = self.snapshot();
-        let ex_before = existing.map(|s| self.serialize_raw(self.fmu(), s));
+        let ex_before = existing.and_then(|s| self.serialize_by_owner(s));
         self.fmu().clear_logs();
         let st = body(self.fmu());
         let states = self.slot().k.states;
@@ -802,7 +829,7 @@ impl<'t> Run<'t> {
                 }
             }
             if let (Some(b), Some(s)) = (ex_before, existing) {
-                if self.serialize_raw(self.fmu(), s) != b {
+                if self.serialize_by_owner(s) != Some(b) {
                     self.fail(
                         "refused-changed",
                         format!("{desc} was refused but changed the FMU state it was given"),
@@ -921,35 +948,8 @@ impl<'t> Run<'t> {
         if !self.slot().k.states.within(allowed(F::FmuState)) {
             return;
         }
-        let f = self.fmu();
-        let bytes = self.serialize_raw(f, s);
-        let mut back: fmi2FMUstate = null_mut();
-        let st = unsafe {
-            (f.api.deserialize_fmu_state.unwrap())(
-                f.c,
-                bytes.as_ptr().cast(),
-                bytes.len(),
-                &mut back,
-            )
-        };
-        if st != OK {
-            self.fail(
-                "serialize",
-                format!(
-                    "fmi2DeSerializeFMUstate refused the {} bytes fmi2SerializeFMUstate wrote: {}",
-                    bytes.len(),
-                    f.last_message()
-                ),
-            );
-        }
-        let again = self.serialize_raw(f, back);
-        unsafe { (f.api.free_fmu_state.unwrap())(f.c, &mut back) };
-        if again != bytes {
-            self.fail(
-                "serialize",
-                "serialize → deserialize → serialize changed the bytes".into(),
-            );
-        }
+        let bytes = self.serialize_raw(self.fmu(), s);
+        self.check_blob(&bytes, "fmi2SerializeFMUstate(deserialized state)");
     }
 
     /// One operation, then the probe (after the operation applied its transition).
@@ -1916,8 +1916,27 @@ impl<'t> Run<'t> {
         }
     }
 
-    /// What fmi2SerializeFMUstate wrote must deserialize (invariant `serialize`).
+    /// What fmi2SerializeFMUstate wrote must deserialize (invariant `serialize`), to a
+    /// state whose bytes are stable: the decoder may recompute what a state derives
+    /// (calculated parameters left stale by a parameter change before initialization),
+    /// so the first round trip may change bytes, the second must not.
     fn check_blob(&mut self, bytes: &[u8], desc: &str) {
+        let once = self.round_trip(bytes, desc);
+        if once != bytes {
+            let twice = self.round_trip(&once, desc);
+            if twice != once {
+                self.fail(
+                    "serialize",
+                    format!(
+                        "the bytes of {desc} do not settle under deserialize/serialize ({})",
+                        first_difference(&once, &twice)
+                    ),
+                );
+            }
+        }
+    }
+
+    fn round_trip(&self, bytes: &[u8], desc: &str) -> Vec<u8> {
         let f = self.fmu();
         let mut back: fmi2FMUstate = null_mut();
         let st = unsafe {
@@ -1940,12 +1959,7 @@ impl<'t> Run<'t> {
         }
         let again = self.serialize_raw(f, back);
         unsafe { (f.api.free_fmu_state.unwrap())(f.c, &mut back) };
-        if again != bytes {
-            self.fail(
-                "serialize",
-                format!("the bytes of {desc} deserialize to a state that serializes differently"),
-            );
-        }
+        again
     }
 
     fn op_deserialize(&mut self, inp: &mut Input) {
@@ -2008,9 +2022,12 @@ impl<'t> Run<'t> {
         if null_ptr {
             return self.must_refuse(st, &desc, Some("the FMUstate pointer is NULL".into()));
         }
+        // Another instance's state as the target may be refused (states belong to the
+        // instance that made them).
+        let foreign = into.is_some_and(|i| self.pool[i].owner != self.slot().id);
         if must_fail {
             self.must_refuse(st, &desc, Some(format!("the bytes are damaged ({damage})")));
-        } else if st != OK {
+        } else if st != OK && !foreign {
             self.fail(
                 "serialize",
                 format!(
