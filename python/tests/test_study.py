@@ -220,10 +220,11 @@ BAD = {
     "tolerance std": (GOOD + "[tolerance]\ne_mean_mm = 0.1\ne_std_mm = 0.0\n", "[tolerance] e_std_mm must be > 0"),
     "bad distribution": (GOOD + "[tolerance]\ndistribution = \"lognormal\"\n", "distribution = 'lognormal' is not allowed"),
     "map parameter": (GOOD + "[map]\nparameters = [\"s\", \"e\"]\n", "map parameter 'e' is not allowed"),
-    "FMU refuses m1 = 0": (GOOD.replace("s = 5.0e6", "m1 = 0.0"),
-                          "the FMU refuses this vehicle: fmi2SetReal: m1 = 0 kg is not allowed: m1 must be > 0"),
-    "FMU refuses e >= R": (GOOD.replace("s = 5.0e6", "R = 0.0004"),
-                          "the FMU refuses this vehicle: fmi2ExitInitializationMode: e = 0.0005 m is not allowed"),
+    "FMU refuses a guidance too stiff to integrate": (
+        GOOD.replace("s = 5.0e6", "s = 1.0e10\nm1 = 1.0\nm2 = 1.0"),
+        "the FMU refuses this vehicle: fmi2ExitInitializationMode: s, m1, m2, Theta, R give omega = "),
+    "FMU refuses e >= R": (GOOD.replace("s = 5.0e6", "R = 0.01\ne = 0.02"),
+                          "the FMU refuses this vehicle: fmi2ExitInitializationMode: e = 0.02 m is not allowed"),
 }
 
 

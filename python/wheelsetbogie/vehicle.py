@@ -209,16 +209,17 @@ def load(path: Path, fmu_parameters: dict[str, ParameterInfo]) -> VehicleFile:
                                             " (the FMU's parameter names, SI units)"))
         info = fmu_parameters[key]
         x = _number(value, f"[vehicle] {key}", info.unit)
+        # A length in mm is the likelier mistake: say so before the range does.
+        if key in LENGTH_BOUNDS and x > LENGTH_BOUNDS[key][0]:
+            bound, example = LENGTH_BOUNDS[key]
+            raise VehicleFileError(f"[vehicle] {key} = {value} m is far too large (at most {bound:g} m): "
+                                   f"it is in metres, not mm; {example}")
         if info.min is not None and x < info.min:
             raise VehicleFileError(f"[vehicle] {key} = {value} {info.unit} is out of the FMU's "
                                    f"range: {key} must be >= {info.min:g} {info.unit}")
         if info.max is not None and x > info.max:
             raise VehicleFileError(f"[vehicle] {key} = {value} {info.unit} is out of the FMU's "
                                    f"range: {key} must be <= {info.max:g} {info.unit}")
-        if key in LENGTH_BOUNDS and x > LENGTH_BOUNDS[key][0]:
-            bound, example = LENGTH_BOUNDS[key]
-            raise VehicleFileError(f"[vehicle] {key} = {value} m is far too large (at most {bound:g} m): "
-                                   f"it is in metres, not mm; {example}")
         params[key] = x
     if params["k"] <= 0:
         raise VehicleFileError(f"[vehicle] k = {params['k']:g} N.s/m is not allowed: the study "
