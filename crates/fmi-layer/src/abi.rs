@@ -509,7 +509,9 @@ pub unsafe fn do_step<M: Model>(
         call::<M>(c, "fmi2DoStep", state::DO_STEP, |inst| {
             trace!(
                 inst,
-                "fmi2DoStep(currentCommunicationPoint={current}, communicationStepSize={h})"
+                "fmi2DoStep(currentCommunicationPoint={}, communicationStepSize={})",
+                Short(current),
+                Short(h)
             );
             inst.do_step(current, h)
         })
@@ -1604,6 +1606,185 @@ mod tests {
             0,
             "models leaked"
         );
+    }
+
+    /// A model whose calculated parameter q = 1/p is infinite for the legal p = 0, to
+    /// prove that no call serves it, stores it or serializes it.
+    #[derive(Clone, Copy, Debug)]
+    struct Reciprocal {
+        p: f64,
+        q: f64,
+    }
+    impl Default for Reciprocal {
+        fn default() -> Self {
+            Reciprocal { p: 1.0, q: 1.0 }
+        }
+    }
+    const RECIPROCAL: [VarInfo; 2] = [
+        VarInfo {
+            index: 1,
+            name: "p",
+            value_reference: 1,
+            base_type: BaseType::Real,
+            causality: crate::vars::Causality::Parameter,
+            variability: crate::vars::Variability::Fixed,
+            start: Some(1.0),
+            min: Some(0.0),
+            max: None,
+            items: &[],
+            unit: "",
+            description: "",
+        },
+        VarInfo {
+            index: 2,
+            name: "q",
+            value_reference: 2,
+            base_type: BaseType::Real,
+            causality: crate::vars::Causality::CalculatedParameter,
+            variability: crate::vars::Variability::Fixed,
+            start: None,
+            min: None,
+            max: None,
+            items: &[],
+            unit: "",
+            description: "",
+        },
+    ];
+    impl VariableStore for Reciprocal {
+        const VARIABLES: &'static [VarInfo] = &RECIPROCAL;
+        const MODEL_IDENTIFIER: &'static str = "Reciprocal";
+        const GUID: &'static str = "{reciprocal}";
+        const LOG_CATEGORIES: &'static [&'static str] =
+            &["logStatusError", "logStatusWarning", "logCalls", "logAll"];
+        const DEFAULT_TOLERANCE: f64 = 1e-6;
+        const CAN_INTERPOLATE_INPUTS: bool = false;
+        const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = 0;
+        const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = false;
+        fn lookup(t: BaseType, vr: u32) -> Option<&'static VarInfo> {
+            RECIPROCAL
+                .iter()
+                .find(|i| i.base_type == t && i.value_reference == vr)
+        }
+        fn get_real(&self, vr: u32) -> Option<f64> {
+            match vr {
+                1 => Some(self.p),
+                2 => Some(self.q),
+                _ => None,
+            }
+        }
+        fn set_real(&mut self, vr: u32, v: f64) -> bool {
+            match vr {
+                1 => self.p = v,
+                2 => self.q = v,
+                _ => return false,
+            }
+            true
+        }
+        fn get_integer(&self, _: u32) -> Option<i32> {
+            None
+        }
+        fn set_integer(&mut self, _: u32, _: i32) -> bool {
+            false
+        }
+        fn encode(&self, e: &mut Encoder) {
+            e.f64(self.p);
+            e.f64(self.q);
+        }
+        fn decode(d: &mut Decoder) -> Result<Self, DecodeError> {
+            Ok(Reciprocal {
+                p: d.f64("p")?,
+                q: d.f64("q")?,
+            })
+        }
+    }
+    #[derive(Clone)]
+    struct ReciprocalModel(Reciprocal);
+    impl Model for ReciprocalModel {
+        type Variables = Reciprocal;
+        fn new() -> Self {
+            ReciprocalModel(Reciprocal::default())
+        }
+        fn variables(&self) -> &Reciprocal {
+            &self.0
+        }
+        fn variables_mut(&mut self) -> &mut Reciprocal {
+            &mut self.0
+        }
+        fn validate(_: &Reciprocal) -> Result<(), String> {
+            Ok(())
+        }
+        fn set_tolerance(&mut self, _: f64) {}
+        fn initialize(&mut self) {
+            self.0.q = 1.0 / self.0.p;
+        }
+        fn update_outputs(&mut self) {}
+        fn do_step(&mut self, _: f64, _: f64) -> Result<(), StepFailure> {
+            Ok(())
+        }
+        fn encode(&self, e: &mut Encoder) {
+            self.0.encode(e);
+        }
+        fn decode(d: &mut Decoder, _: bool) -> Result<Self, DecodeError> {
+            let mut v = Reciprocal::decode(d)?;
+            v.q = 1.0 / v.p;
+            Ok(ReciprocalModel(v))
+        }
+    }
+
+    /// A legal parameter value whose calculated value is inf: reading it is refused and
+    /// changes nothing, the state it leaves serializes and deserializes, and the run
+    /// cannot start with it.
+    #[test]
+    fn a_non_finite_calculated_value_is_neither_served_nor_stored() {
+        type R = ReciprocalModel;
+        let serialized = |c| unsafe {
+            let s = state_of::<R>(c);
+            let mut n = 0usize;
+            assert_eq!(
+                serialized_fmu_state_size::<R>(c, s, &mut n),
+                fmi2Status_fmi2OK
+            );
+            let mut buf = vec![0u8; n];
+            assert_eq!(
+                serialize_fmu_state::<R>(c, s, buf.as_mut_ptr().cast(), n),
+                fmi2Status_fmi2OK
+            );
+            let mut back: fmi2FMUstate = ptr::null_mut();
+            assert_eq!(
+                deserialize_fmu_state::<R>(c, buf.as_ptr().cast(), n, &mut back),
+                fmi2Status_fmi2OK,
+                "the FMU refused its own serialization"
+            );
+            buf
+        };
+        unsafe {
+            let c = new::<R>();
+            assert_eq!(enter_initialization_mode::<R>(c), fmi2Status_fmi2OK);
+            assert_eq!(
+                set_real::<R>(c, [1].as_ptr(), 1, [0.0].as_ptr()),
+                fmi2Status_fmi2OK
+            );
+            let before = serialized(c);
+            let mut q = 7.0;
+            assert_eq!(
+                get_real::<R>(c, [2].as_ptr(), 1, &mut q),
+                fmi2Status_fmi2Error
+            );
+            assert_eq!(q, 7.0, "a refused fmi2GetReal wrote a value");
+            assert_eq!(
+                serialized(c),
+                before,
+                "a refused fmi2GetReal changed the state"
+            );
+            assert_eq!(exit_initialization_mode::<R>(c), fmi2Status_fmi2Error);
+            assert_eq!(
+                set_real::<R>(c, [1].as_ptr(), 1, [4.0].as_ptr()),
+                fmi2Status_fmi2OK
+            );
+            assert_eq!(get_real::<R>(c, [2].as_ptr(), 1, &mut q), fmi2Status_fmi2OK);
+            assert_eq!(q, 0.25);
+            free_instance::<R>(c);
+        }
     }
 
     #[test]

@@ -410,14 +410,47 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
-    fn refresh(&mut self) {
-        if self.stale {
-            match self.state {
-                State::Instantiated | State::InitializationMode => self.model.initialize(),
-                _ => self.model.update_outputs(),
-            }
-            self.stale = false;
+    /// Computes what changed values imply, committing it only when every computed value
+    /// is finite: parameters not yet checked by fmi2ExitInitializationMode may give inf
+    /// (a_ref = 5e-324 gives t_reach = inf), and a refused call must change nothing.
+    fn refresh(&mut self, function: &str) -> CallResult {
+        if !self.stale {
+            return Ok(());
         }
+        let found = match self.state {
+            State::Instantiated | State::InitializationMode => {
+                let mut model = self.model.clone();
+                model.initialize();
+                let found = first_non_finite(model.variables(), &COMPUTED);
+                if found.is_none() {
+                    self.model = model;
+                }
+                found
+            }
+            _ => {
+                // Only the outputs change; keep the values to put back.
+                let saved = *self.model.variables();
+                self.model.update_outputs();
+                let found = first_non_finite(self.model.variables(), &COMPUTED);
+                if found.is_some() {
+                    *self.model.variables_mut() = saved;
+                }
+                found
+            }
+        };
+        if let Some((info, x)) = found {
+            let why = match self.model.check_run() {
+                Err(m) => m,
+                Ok(()) => "the current values admit no finite value".into(),
+            };
+            return Err(error(format!(
+                "{function}: {} = {} is not a finite number: {why}",
+                info.name,
+                Short(x)
+            )));
+        }
+        self.stale = false;
+        Ok(())
     }
 
     fn lookup(base_type: BaseType, vr: u32, function: &str) -> CallResult<&'static VarInfo> {
@@ -435,22 +468,8 @@ impl<M: Model> Instance<M> {
         for &vr in vrs {
             Self::lookup(BaseType::Real, vr, F)?;
         }
-        self.refresh();
+        self.refresh(F)?;
         let v = self.model.variables();
-        for &vr in vrs {
-            let x = v.get_real(vr).unwrap_or(f64::NAN);
-            if !x.is_finite() {
-                let name = Self::lookup(BaseType::Real, vr, F)?.name;
-                let why = match self.model.check_run() {
-                    Err(m) => m,
-                    Ok(()) => "the current parameter values admit no finite value".into(),
-                };
-                return Err(error(format!(
-                    "{F}: {name} = {} is not a finite number: {why}",
-                    Short(x)
-                )));
-            }
-        }
         for (out, &vr) in values.iter_mut().zip(vrs) {
             *out = v.get_real(vr).unwrap_or(f64::NAN);
         }
@@ -462,7 +481,7 @@ impl<M: Model> Instance<M> {
         for &vr in vrs {
             Self::lookup(BaseType::Integer, vr, "fmi2GetInteger")?;
         }
-        self.refresh();
+        self.refresh("fmi2GetInteger")?;
         let v = self.model.variables();
         for (out, &vr) in values.iter_mut().zip(vrs) {
             *out = v.get_integer(vr).unwrap_or(0);
@@ -594,7 +613,7 @@ impl<M: Model> Instance<M> {
                 )));
             }
         }
-        self.refresh();
+        self.refresh(F)?;
         for ((out, &vr), &order) in values.iter_mut().zip(vrs).zip(orders) {
             let d = self
                 .model
@@ -643,7 +662,7 @@ impl<M: Model> Instance<M> {
             )?;
             check_finite(F, info.name, dv)?;
         }
-        self.refresh();
+        self.refresh(F)?;
         for (out, &u) in dv_unknown.iter_mut().zip(unknowns) {
             let mut sum = 0.0;
             for (&k, &dv) in knowns.iter().zip(dv_known) {
@@ -683,7 +702,7 @@ impl<M: Model> Instance<M> {
                 Short(self.time)
             )));
         }
-        self.refresh();
+        self.refresh("fmi2DoStep")?;
         let t_end = current + h;
         if t_end > self.time {
             if let Err(f) = self.model.do_step(self.time, t_end) {
