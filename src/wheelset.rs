@@ -5,7 +5,7 @@ use std::fmt;
 
 use crate::fmi::snapshot::{DecodeError, Decoder, Encoder};
 use crate::fmi::vars::VariableStore;
-use crate::fmi::{Model, Short, StepFailure};
+use crate::fmi::{By, Model, Run, Short, StepFailure};
 use crate::model::fundamental::FundamentalMotion;
 use crate::model::perturbation::{Expansion, PerturbationSolver};
 use crate::model::rk::{Dop853, Stats};
@@ -24,9 +24,6 @@ use variables::{vr, Variables};
 #[derive(Clone, Debug, PartialEq)]
 pub struct WheelsetBogie {
     v: Variables,
-    rtol: f64,
-    /// dM/dt for the next step (fmi2SetRealInputDerivatives); 0 after each step.
-    m_rate: f64,
     solver: Solver,
     /// The parameters and their derived quantities as of the last `initialize` (fixed
     /// after initialization), so a step does not recompute them from the variables.
@@ -120,17 +117,17 @@ fn output_field(o: &AllOutputs, vr: u32) -> Option<f64> {
 }
 
 impl WheelsetBogie {
-    /// The torque now: its value and the rate the importer gave for this step.
-    fn torque(&self, t0: f64) -> Torque {
+    /// The torque from now on: its value and the rate the importer gave for this step.
+    fn torque(&self, run: &Run) -> Torque {
         Torque {
             value: self.v.M,
-            rate: self.m_rate,
-            t0,
+            rate: run.rate(vr::M),
+            t0: run.time,
         }
     }
 
-    fn refresh_outputs(&mut self) {
-        let o = self.solver.outputs(&self.p, &self.d, self.torque(0.0));
+    fn refresh_outputs(&mut self, run: &Run) {
+        let o = self.solver.outputs(&self.p, &self.d, self.torque(run));
         for &vr in variables::OUTPUTS {
             if let Some(value) = output_field(&o, vr) {
                 self.v.set_real(vr, value);
@@ -161,16 +158,13 @@ impl Model for WheelsetBogie {
     fn new() -> Self {
         let v = Variables::default();
         let p = params(&v);
-        let mut m = WheelsetBogie {
+        let d = p.derived();
+        WheelsetBogie {
             v,
-            rtol: Self::DEFAULT_TOLERANCE,
-            m_rate: 0.0,
             solver: Solver::new(kind_of(&v), &p, &initial(&v)),
             p,
-            d: p.derived(),
-        };
-        m.initialize();
-        m
+            d,
+        }
     }
 
     fn variables(&self) -> &Variables {
@@ -201,91 +195,56 @@ impl Model for WheelsetBogie {
         kind_of(&self.v).check(&params(&self.v))
     }
 
-    fn set_tolerance(&mut self, tolerance: f64) {
-        self.rtol = tolerance;
-    }
-
-    fn initialize(&mut self) {
+    fn initialize(&mut self, run: &Run) {
         let p = params(&self.v);
         let d = p.derived();
         (self.p, self.d) = (p, d);
         self.solver = Solver::new(kind_of(&self.v), &p, &initial(&self.v));
         set_calculated(&mut self.v, &d);
-        self.refresh_outputs();
+        self.refresh_outputs(run);
     }
 
-    fn update_outputs(&mut self) {
-        self.refresh_outputs();
+    fn update_outputs(&mut self, run: &Run) {
+        self.refresh_outputs(run);
     }
 
-    fn do_step(&mut self, t: f64, t_end: f64) -> Result<(), StepFailure> {
-        let torque = self.torque(t);
-        let mut t = t;
-        let r = self
-            .solver
-            .advance(&self.p, &self.d, torque, self.rtol, &mut t, t_end);
-        // The input derivative held for this step: M stands at its value at the end,
-        // constant until the importer sets it again.
-        self.v.M = torque.at(t);
-        self.m_rate = 0.0;
-        self.refresh_outputs();
-        r.map_err(|e| StepFailure {
-            time: t,
-            message: e.to_string(),
-        })
+    fn do_step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure> {
+        let mut t = run.time;
+        let (p, d) = (self.p, self.d);
+        let torque = self.torque(run);
+        self.solver
+            .advance(&p, &d, torque, run.rtol, &mut t, t_end)
+            .map_err(|e| StepFailure {
+                time: t,
+                message: e.to_string(),
+            })
     }
 
-    fn set_input_derivative(&mut self, vr: u32, order: u32, value: f64) -> Result<(), String> {
-        match (vr, order) {
-            (vr::M, 1) => {
-                self.m_rate = value;
-                Ok(())
+    fn derivative(&self, run: &Run, vr: u32, by: By) -> Result<f64, String> {
+        let torque = self.torque(run);
+        let o = match by {
+            By::Time(_) => self.solver.output_rates(&self.p, &self.d, torque),
+            By::Input(vr::M) => self.solver.torque_sensitivities(&self.p, &self.d, torque),
+            By::Input(known) => {
+                return Err(format!(
+                    "value reference {known} is not an input of this model"
+                ))
             }
-            (vr::M, _) => Err(format!(
-                "order {order} is not supported: M varies at most linearly over a step (order 1)"
-            )),
-            _ => Err(format!(
-                "value reference {vr} is not an input of this model"
-            )),
-        }
-    }
-
-    fn output_derivative(&self, vr: u32, _order: u32) -> Result<f64, String> {
-        let o = self.solver.output_rates(&self.p, &self.d, self.torque(0.0));
+        };
         output_field(&o, vr).ok_or_else(|| format!("value reference {vr} is not an output"))
     }
 
-    fn partial_derivative(&self, unknown: u32, known: u32) -> Result<f64, String> {
-        if known != vr::M {
-            return Err(format!(
-                "value reference {known} is not an input of this model"
-            ));
-        }
-        let o = self
-            .solver
-            .torque_sensitivities(&self.p, &self.d, self.torque(0.0));
-        output_field(&o, unknown)
-            .ok_or_else(|| format!("value reference {unknown} is not an output"))
-    }
-
     fn step_log(&self, w: &mut dyn fmt::Write) -> fmt::Result {
-        let s = self.solver.stats();
         write!(
             w,
-            "solver {:?} (DOP853, rtol {:e}): {} steps, {} rejected, {} rhs evaluations, next h {:e} s",
+            "solver {:?}: {}",
             self.solver.kind(),
-            self.rtol,
-            s.steps,
-            s.rejected,
-            s.rhs_evals,
-            self.solver.next_step_size()
+            self.solver.integrator()
         )
     }
 
     fn encode(&self, e: &mut Encoder) {
         self.v.encode(e);
-        e.f64(self.rtol);
-        e.f64(self.m_rate);
         // The solver state's own kind, not the `solver` variable: before initialization
         // the variable may already name another solver than the one built.
         e.u8(solver_code(self.solver.kind()));
@@ -301,14 +260,6 @@ impl Model for WheelsetBogie {
 
     fn decode(d: &mut Decoder, initialized: bool) -> Result<Self, DecodeError> {
         let mut v = Variables::decode(d)?;
-        let rtol = d.f64("tolerance")?;
-        if !(rtol > 0.0 && rtol < 1.0) {
-            return Err(DecodeError::Invalid(format!(
-                "tolerance = {} is not in (0, 1)",
-                Short(rtol)
-            )));
-        }
-        let m_rate = d.f64("dM/dt")?;
         let code = d.u8()?;
         let kind = SOLVER_CODES
             .iter()
@@ -358,13 +309,6 @@ impl Model for WheelsetBogie {
         let p = params(&v);
         let d = p.derived();
         set_calculated(&mut v, &d);
-        Ok(WheelsetBogie {
-            v,
-            rtol,
-            m_rate,
-            solver,
-            p,
-            d,
-        })
+        Ok(WheelsetBogie { v, solver, p, d })
     }
 }

@@ -4,10 +4,10 @@
 //! handles, states freed with their instance) are fmi-testkit's and fmi-layer's, run for
 //! all three FMUs.
 
-use fmi_layer::snapshot::{self, Encoder};
+use fmi_layer::FmuState;
 use fmi_layer::Model;
 use fmi_testkit::{Fmu, ERROR, OK};
-use wheelset_bogie::wheelset::variables::{vr, GUID, OUTPUTS};
+use wheelset_bogie::wheelset::variables::{vr, Variables, GUID, OUTPUTS};
 use wheelset_bogie::wheelset::WheelsetBogie;
 
 const SOLVERS: [i32; 4] = [1, 2, 3, 4];
@@ -140,60 +140,56 @@ fn a_relative_motion_too_fast_to_integrate_is_refused() {
     }
 }
 
-/// Serialized bytes of a model value as the layer writes them (instance state code,
-/// time, last successful time, stale flag, then the model), checksummed.
-fn forged(state_code: u64, model: &WheelsetBogie) -> Vec<u8> {
-    let mut e = Encoder::default();
-    e.u64(state_code);
-    e.f64(1.0);
-    e.f64(1.0);
-    e.bool(false);
-    model.encode(&mut e);
-    let bytes = e.finish(GUID);
-    // The same envelope as the FMU's own states.
-    snapshot::wrap(snapshot::payload(&bytes, GUID).unwrap(), GUID)
-}
-
-/// The probe's gap 6: a forged state with a recomputed checksum was trusted.
+/// The probe's gap 6: a forged state with a recomputed checksum was trusted. Each forged
+/// state is a genuine one with another model value, so only what was forged differs.
 #[test]
 fn forged_parameters_are_refused_and_calculated_ones_recomputed() {
-    const STEP_COMPLETE: u64 = 1 << 2;
     let f = fmu();
-    let good = WheelsetBogie::new();
-    assert!(f.deserialize(&forged(STEP_COMPLETE, &good)).is_ok());
+    f.start();
+    f.run(0, 0.005, 10, OUTPUTS);
+    let (omega, x) = (f.get1(vr::omega), f.get1(vr::x));
+    let genuine = f.get_state();
+    let bytes = f.serialize(genuine);
+    let state = FmuState::<WheelsetBogie>::deserialize(&bytes).expect("the FMU's own state");
+    let forged = |edit: &dyn Fn(&mut Variables)| {
+        let mut model = state.model().clone();
+        edit(model.variables_mut());
+        state.with_model(model).serialize()
+    };
+    assert!(
+        f.deserialize(&forged(&|_| ())).is_ok(),
+        "the unforged model"
+    );
 
-    let mut bad = good.clone();
-    bad.variables_mut().e = 0.5; // >= R = 0.43
-    assert_eq!(f.deserialize(&forged(STEP_COMPLETE, &bad)), Err(ERROR));
+    assert_eq!(
+        f.deserialize(&forged(&|v| v.e = 0.5)),
+        Err(ERROR),
+        "e >= R = 0.43"
+    );
     assert!(
         f.last_message().contains("rolling radius"),
         "{}",
         f.last_message()
     );
 
-    let mut out_of_range = good.clone();
-    out_of_range.variables_mut().M = 1e300;
-    assert_eq!(
-        f.deserialize(&forged(STEP_COMPLETE, &out_of_range)),
-        Err(ERROR)
-    );
+    assert_eq!(f.deserialize(&forged(&|v| v.M = 1e300)), Err(ERROR));
     assert!(
         f.last_message().contains("M = 1e300"),
         "{}",
         f.last_message()
     );
 
-    let mut lying = good.clone();
-    lying.variables_mut().omega = -5.0;
-    lying.variables_mut().x = 123.0;
     let s = f
-        .deserialize(&forged(STEP_COMPLETE, &lying))
+        .deserialize(&forged(&|v| {
+            v.omega = -5.0;
+            v.x = 123.0;
+        }))
         .expect("the parameters are fine");
     assert_eq!(f.set_state(s), OK);
-    let want = good.variables();
-    assert_eq!(f.get1(vr::omega), want.omega, "omega served as forged");
-    assert_eq!(f.get1(vr::x), want.x, "x served as forged");
+    assert_eq!(f.get1(vr::omega), omega, "omega served as forged");
+    assert_eq!(f.get1(vr::x), x, "x served as forged");
     f.free_state(s);
+    f.free_state(genuine);
 }
 
 /// The probe's gap 4: what messages say.

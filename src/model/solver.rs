@@ -6,7 +6,7 @@ use super::exact::{ExactSolver, Outputs};
 use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
 use super::perturbation::{self, Expansion, PerturbationSolver};
-use super::rk::{IntegrationError, Stats};
+use super::rk::{Dop853, IntegrationError, Stats};
 use super::steady::{self, SteadySolver};
 
 /// Which solution of the equations of motion to compute.
@@ -168,21 +168,17 @@ impl Solver {
         }
     }
 
-    /// Work counters of the solver's integrator.
-    pub fn stats(&self) -> Stats {
+    /// The solver's integrator (its step-size memory and work counters).
+    pub fn integrator(&self) -> &Dop853 {
         match self {
-            Solver::Exact(s) => s.stats(),
-            Solver::Perturbation(s) => s.stats(),
-            Solver::SteadyState(s) => s.stats(),
+            Solver::Exact(s) => &s.integrator,
+            Solver::Perturbation(s) => &s.integrator,
+            Solver::SteadyState(s) => &s.motion.integrator,
         }
     }
 
-    /// Step size the integrator will try next [s].
-    pub fn next_step_size(&self) -> f64 {
-        match self {
-            Solver::Exact(s) => s.integrator.h,
-            Solver::Perturbation(s) => s.integrator.h,
-            Solver::SteadyState(s) => s.motion.integrator.h,
-        }
+    /// Work counters of the solver's integrator.
+    pub fn stats(&self) -> Stats {
+        self.integrator().stats
     }
 }

@@ -172,6 +172,22 @@ impl Dop853 {
     }
 }
 
+/// The logSolver line's part: steps, rejections, right-hand-side evaluations and the
+/// step size to try next.
+impl std::fmt::Display for Dop853 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = self.stats;
+        write!(
+            f,
+            "DOP853: {} steps, {} rejected, {} rhs evaluations, next h {} s",
+            s.steps,
+            s.rejected,
+            s.rhs_evals,
+            Short(self.h)
+        )
+    }
+}
+
 fn weights<const N: usize>(tol: &Tolerance<N>, y: &[f64; N], y_new: &[f64; N]) -> [f64; N] {
     let mut w = [0.0; N];
     for i in 0..N {

@@ -457,6 +457,17 @@ fn generate(
     )
     .unwrap();
     writeln!(w, "pub const OUTPUTS: &[u32] = &{outputs:?};").unwrap();
+    let inputs: Vec<u32> = vars
+        .iter()
+        .filter(|v| v.causality == "input" && v.kind == "Real")
+        .map(|v| v.vr)
+        .collect();
+    writeln!(
+        w,
+        "/// Value references of the real inputs, in ModelVariables order."
+    )
+    .unwrap();
+    writeln!(w, "pub const INPUTS: &[u32] = &{inputs:?};").unwrap();
 
     let reals: Vec<&Var> = vars.iter().filter(|v| v.kind == "Real").collect();
     let ints: Vec<&Var> = vars
@@ -510,6 +521,7 @@ fn generate(
 
     writeln!(w, "impl VariableStore for Variables {{").unwrap();
     writeln!(w, "    const VARIABLES: &'static [VarInfo] = VARIABLES;").unwrap();
+    writeln!(w, "    const INPUTS: &'static [u32] = INPUTS;").unwrap();
     for (name, ty) in [
         ("MODEL_IDENTIFIER", "&'static str"),
         ("GUID", "&'static str"),

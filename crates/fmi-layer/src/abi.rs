@@ -16,7 +16,8 @@ use fmi_sys::fmi2::*;
 use super::logger::{self, Logger};
 use super::state::{self, Mask};
 use super::vars::BaseType;
-use super::{CallError, CallResult, FmuState, Instance, Model, Short, Status};
+use super::vars::VariableStore as _;
+use super::{CallError, CallResult, Desc, FmuState, Instance, Model, Short, Status};
 
 /// The status code for a [`Status`].
 pub fn status_code(s: Status) -> fmi2Status {
@@ -220,7 +221,7 @@ pub unsafe fn instantiate<M: Model>(
             f.logger,
             f.componentEnvironment,
             name,
-            M::LOG_CATEGORIES,
+            Desc::<M>::LOG_CATEGORIES,
             logging_on != 0,
         );
         let refuse = |msg: String| {
@@ -236,18 +237,21 @@ pub unsafe fn instantiate<M: Model>(
             return refuse(format!(
                 "fmuType = {} is not supported: {} is a Co-Simulation FMU (fmuType must be fmi2CoSimulation = 1)",
                 fmu_type as i32,
-                M::MODEL_IDENTIFIER
+                Desc::<M>::MODEL_IDENTIFIER
             ));
         }
         if guid.is_null() {
-            return refuse(format!("fmuGUID is NULL; this FMU's GUID is {}", M::GUID));
+            return refuse(format!(
+                "fmuGUID is NULL; this FMU's GUID is {}",
+                Desc::<M>::GUID
+            ));
         }
         // SAFETY: non-NULL C string from the importer.
         let given = unsafe { CStr::from_ptr(guid) }.to_string_lossy();
-        if given != M::GUID {
+        if given != Desc::<M>::GUID {
             return refuse(format!(
                 "fmuGUID {given} does not match this FMU's GUID {}: the modelDescription.xml and the binary come from different builds",
-                M::GUID
+                Desc::<M>::GUID
             ));
         }
         if log.enabled(logger::CALLS) {
@@ -1381,12 +1385,13 @@ mod tests {
     use super::*;
     use crate::snapshot::{DecodeError, Decoder, Encoder};
     use crate::vars::{VarInfo, VariableStore};
-    use crate::StepFailure;
+    use crate::{By, Run, StepFailure};
 
     #[derive(Clone, Copy, Default, Debug)]
     struct NoVariables;
     impl VariableStore for NoVariables {
         const VARIABLES: &'static [VarInfo] = &[];
+        const INPUTS: &'static [u32] = &[];
         const MODEL_IDENTIFIER: &'static str = "Panicking";
         const GUID: &'static str = "{panicking}";
         const LOG_CATEGORIES: &'static [&'static str] =
@@ -1433,10 +1438,15 @@ mod tests {
         fn validate(_: &NoVariables) -> Result<(), String> {
             Ok(())
         }
-        fn set_tolerance(&mut self, _: f64) {}
-        fn initialize(&mut self) {}
-        fn update_outputs(&mut self) {}
-        fn do_step(&mut self, _: f64, _: f64) -> Result<(), StepFailure> {
+        fn initialize(&mut self, _: &Run) {}
+        fn update_outputs(&mut self, _: &Run) {}
+        fn derivative(&self, _: &Run, _: u32, _: By) -> Result<f64, String> {
+            Err("none".into())
+        }
+        fn step_log(&self, _: &mut dyn std::fmt::Write) -> std::fmt::Result {
+            Ok(())
+        }
+        fn do_step(&mut self, _: &Run, _: f64) -> Result<(), StepFailure> {
             panic!("deliberate panic in do_step")
         }
         fn encode(&self, _: &mut Encoder) {}
@@ -1451,6 +1461,7 @@ mod tests {
     struct OtherVariables;
     impl VariableStore for OtherVariables {
         const VARIABLES: &'static [VarInfo] = &[];
+        const INPUTS: &'static [u32] = &[];
         const MODEL_IDENTIFIER: &'static str = "Counted";
         const GUID: &'static str = "{counted}";
         const LOG_CATEGORIES: &'static [&'static str] =
@@ -1508,10 +1519,15 @@ mod tests {
         fn validate(_: &OtherVariables) -> Result<(), String> {
             Ok(())
         }
-        fn set_tolerance(&mut self, _: f64) {}
-        fn initialize(&mut self) {}
-        fn update_outputs(&mut self) {}
-        fn do_step(&mut self, _: f64, _: f64) -> Result<(), StepFailure> {
+        fn initialize(&mut self, _: &Run) {}
+        fn update_outputs(&mut self, _: &Run) {}
+        fn derivative(&self, _: &Run, _: u32, _: By) -> Result<f64, String> {
+            Err("none".into())
+        }
+        fn step_log(&self, _: &mut dyn std::fmt::Write) -> std::fmt::Result {
+            Ok(())
+        }
+        fn do_step(&mut self, _: &Run, _: f64) -> Result<(), StepFailure> {
             Ok(())
         }
         fn encode(&self, _: &mut Encoder) {}
@@ -1529,7 +1545,7 @@ mod tests {
     };
 
     unsafe fn new<M: Model>() -> fmi2Component {
-        let guid = CString::new(M::GUID).unwrap();
+        let guid = CString::new(<M::Variables as VariableStore>::GUID).unwrap();
         let c = unsafe {
             instantiate::<M>(
                 c"i".as_ptr(),
@@ -1652,6 +1668,7 @@ mod tests {
     ];
     impl VariableStore for Reciprocal {
         const VARIABLES: &'static [VarInfo] = &RECIPROCAL;
+        const INPUTS: &'static [u32] = &[];
         const MODEL_IDENTIFIER: &'static str = "Reciprocal";
         const GUID: &'static str = "{reciprocal}";
         const LOG_CATEGORIES: &'static [&'static str] =
@@ -1713,12 +1730,17 @@ mod tests {
         fn validate(_: &Reciprocal) -> Result<(), String> {
             Ok(())
         }
-        fn set_tolerance(&mut self, _: f64) {}
-        fn initialize(&mut self) {
+        fn initialize(&mut self, _: &Run) {
             self.0.q = 1.0 / self.0.p;
         }
-        fn update_outputs(&mut self) {}
-        fn do_step(&mut self, _: f64, _: f64) -> Result<(), StepFailure> {
+        fn update_outputs(&mut self, _: &Run) {}
+        fn derivative(&self, _: &Run, _: u32, _: By) -> Result<f64, String> {
+            Err("none".into())
+        }
+        fn step_log(&self, _: &mut dyn std::fmt::Write) -> std::fmt::Result {
+            Ok(())
+        }
+        fn do_step(&mut self, _: &Run, _: f64) -> Result<(), StepFailure> {
             Ok(())
         }
         fn encode(&self, e: &mut Encoder) {
@@ -1796,7 +1818,7 @@ mod tests {
             stepFinished: None,
             componentEnvironment: ptr::null_mut(),
         };
-        let guid = CString::new(Panicking::GUID).unwrap();
+        let guid = CString::new(NoVariables::GUID).unwrap();
         unsafe {
             let c = instantiate::<Panicking>(
                 c"p".as_ptr(),

@@ -38,30 +38,46 @@ pub struct StepFailure {
     pub message: String,
 }
 
-/// What a model provides to be exported as an FMU. Implementations hold plain data only
-/// (`Clone` gives the FMU state), never allocate in [`Model::do_step`], and never panic
-/// on any input the variable table admits.
+/// The most real inputs a model may have (the layer keeps their rates in an array).
+pub const MAX_INPUTS: usize = 8;
+
+/// What the layer keeps of a run and hands the model with every call: the tolerance, the
+/// start time, the current communication point and the rate of each real input set for
+/// the coming step. The model keeps none of this bookkeeping itself.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Run {
+    /// Relative tolerance: fmi2SetupExperiment's, else the DefaultExperiment's.
+    pub rtol: f64,
+    /// The experiment's start time.
+    pub start_time: f64,
+    /// The current communication point (in [`Model::do_step`], where the step starts).
+    pub time: f64,
+    inputs: &'static [u32],
+    rates: [f64; MAX_INPUTS],
+}
+
+impl Run {
+    /// d(input)/dt of real input `vr` over the coming step
+    /// (fmi2SetRealInputDerivatives); 0 after each step until it is set again, and for
+    /// any value reference that is no real input.
+    pub fn rate(&self, vr: u32) -> f64 {
+        self.inputs
+            .iter()
+            .position(|&i| i == vr)
+            .map_or(0.0, |i| self.rates[i])
+    }
+}
+
+/// What a model provides to be exported as an FMU: its equations behind its variable
+/// table. The layer owns every piece of FMI bookkeeping (the state machine, tolerance,
+/// start time, input derivatives, the serialized state's envelope, the checks of every
+/// value) and hands the model a [`Run`]. Implementations hold plain data only (`Clone`
+/// gives the FMU state), never allocate in [`Model::do_step`], and never panic on any
+/// input the variable table admits.
 pub trait Model: Clone + Send + 'static {
-    /// The generated variable table and values.
+    /// The generated variable table and values; what the description declares (GUID,
+    /// capabilities, log categories) comes from it, so a model cannot declare another.
     type Variables: VariableStore;
-    // What the description declares, from the generated table: a model cannot declare
-    // a capability or a GUID other than its modelDescription's.
-    /// modelIdentifier.
-    const MODEL_IDENTIFIER: &'static str = Self::Variables::MODEL_IDENTIFIER;
-    /// GUID of the model description.
-    const GUID: &'static str = Self::Variables::GUID;
-    /// LogCategories; must include logStatusError, logStatusWarning, logCalls, logAll.
-    const LOG_CATEGORIES: &'static [&'static str] = Self::Variables::LOG_CATEGORIES;
-    /// DefaultExperiment tolerance, used when fmi2SetupExperiment defines none.
-    const DEFAULT_TOLERANCE: f64 = Self::Variables::DEFAULT_TOLERANCE;
-    /// CoSimulation canInterpolateInputs: [`Model::set_input_derivative`] is provided.
-    const CAN_INTERPOLATE_INPUTS: bool = Self::Variables::CAN_INTERPOLATE_INPUTS;
-    /// CoSimulation maxOutputDerivativeOrder: [`Model::output_derivative`] answers the
-    /// orders 1 to this.
-    const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = Self::Variables::MAX_OUTPUT_DERIVATIVE_ORDER;
-    /// CoSimulation providesDirectionalDerivative: [`Model::partial_derivative`] is
-    /// provided.
-    const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = Self::Variables::PROVIDES_DIRECTIONAL_DERIVATIVE;
 
     /// A model holding the start values.
     fn new() -> Self;
@@ -69,53 +85,33 @@ pub trait Model: Clone + Send + 'static {
     fn variables(&self) -> &Self::Variables;
     /// The variables' values, for the FMI layer to set after it checked them.
     fn variables_mut(&mut self) -> &mut Self::Variables;
-    /// Checks relations between values that min/max cannot express (for example
-    /// e < R). Called on the candidate values before any set takes effect.
+    /// Checks what min/max cannot express about one value. Called on the candidate
+    /// values before any set takes effect.
     fn validate(values: &Self::Variables) -> Result<(), String>;
-    /// Relative tolerance for the solvers.
-    fn set_tolerance(&mut self, tolerance: f64);
-    /// The experiment's start time (fmi2SetupExperiment), for models whose equations
-    /// depend on absolute time (a setpoint profile); called before initialization.
-    fn set_start_time(&mut self, _start_time: f64) {}
-    /// Sets the initial state from the parameters and computes calculated parameters
-    /// and outputs. Called in Initialization Mode whenever values changed.
-    fn initialize(&mut self);
-    /// Refuses parameter sets for which the chosen solver has no meaning; called at
-    /// fmi2ExitInitializationMode. The message names the cause.
+    /// Refuses parameter sets the equations cannot run with (relations such as e < R);
+    /// called at fmi2ExitInitializationMode. The message names the cause.
     fn check_run(&self) -> Result<(), String> {
         Ok(())
     }
-    /// Recomputes the outputs after an input changed between steps.
-    fn update_outputs(&mut self);
-    /// Advances from `t` to `t_end` with the inputs as they are. On failure the model
-    /// stands at the last good state, at `StepFailure::time`.
-    fn do_step(&mut self, t: f64, t_end: f64) -> Result<(), StepFailure>;
+    /// Sets the initial state from the parameters and computes calculated parameters
+    /// and outputs. Called before the run starts whenever values changed.
+    fn initialize(&mut self, run: &Run);
+    /// Recomputes the outputs from the state and the inputs as they are now.
+    fn update_outputs(&mut self, run: &Run);
+    /// Advances the state from `run.time` to `t_end`, the real inputs linear over the
+    /// step with the rates of `run`. On failure the model stands at the last good state,
+    /// at `StepFailure::time`. (The layer then holds the inputs at their values where
+    /// the step ended and calls [`Model::update_outputs`].)
+    fn do_step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure>;
+    /// The `order`-th time derivative (1 ≤ order ≤ maxOutputDerivativeOrder, checked by
+    /// the layer) of the real output `vr` now, or, with `known` an input,
+    /// ∂vr/∂known: from the model's formulas, not by finite differences.
+    fn derivative(&self, run: &Run, vr: u32, by: By) -> Result<f64, String>;
     /// A line of solver statistics for the logSolver category.
-    fn step_log(&self, _w: &mut dyn fmt::Write) -> fmt::Result {
-        Ok(())
-    }
-    /// Sets the `order`-th time derivative (order ≥ 1, checked by the layer) of the real
-    /// input `vr` (an input, checked by the layer) at the current communication point.
-    /// It holds for the next [`Model::do_step`]: the model interpolates the input over
-    /// that step; after it the input holds its value at the step's end with derivatives
-    /// zero until they are set again.
-    fn set_input_derivative(&mut self, _vr: u32, _order: u32, _value: f64) -> Result<(), String> {
-        Err("input derivatives are not supported".into())
-    }
-    /// The `order`-th time derivative (1 ≤ order ≤ MAX_OUTPUT_DERIVATIVE_ORDER, checked
-    /// by the layer) of the real output `vr` at the current time, from the model (not by
-    /// finite differences).
-    fn output_derivative(&self, _vr: u32, _order: u32) -> Result<f64, String> {
-        Err("output derivatives are not provided".into())
-    }
-    /// ∂unknown/∂known at the current state, with `unknown` an output and `known` an
-    /// input (checked by the layer).
-    fn partial_derivative(&self, _unknown: u32, _known: u32) -> Result<f64, String> {
-        Err("directional derivatives are not provided".into())
-    }
-    /// Appends the whole model state to a serialized FMU state. The bytes must describe
-    /// their own layout (a solver's state is tagged with the solver it belongs to), since
-    /// they are read back whatever the variables say now.
+    fn step_log(&self, w: &mut dyn fmt::Write) -> fmt::Result;
+    /// Appends the model (its variables and solver state) to a serialized FMU state.
+    /// The bytes must describe their own layout (a solver's state is tagged with the
+    /// solver it belongs to), since they are read back whatever the variables say now.
     fn encode(&self, e: &mut Encoder);
     /// Reads back what `encode` wrote, refusing anything invalid, as strictly as the
     /// calls that would have produced it: `initialized` says whether the state comes
@@ -125,6 +121,18 @@ pub trait Model: Clone + Send + 'static {
     /// when initialized, [`Model::check_run`], and recomputes the outputs.)
     fn decode(d: &mut Decoder, initialized: bool) -> Result<Self, DecodeError>;
 }
+
+/// What a derivative of an output is taken by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum By {
+    /// Time, to this order (fmi2GetRealOutputDerivatives).
+    Time(u32),
+    /// This real input (fmi2GetDirectionalDerivative).
+    Input(u32),
+}
+
+/// What the description declares, read off a model's generated table.
+pub(crate) type Desc<M> = <M as Model>::Variables;
 
 /// A failed FMI call: the status to return and the message to log.
 #[derive(Debug)]
@@ -190,7 +198,8 @@ pub struct Instance<M: Model> {
     /// Where log messages go.
     pub logger: Logger,
     state: State,
-    time: f64,
+    /// Tolerance, start time, current time and input rates.
+    run: Run,
     last_successful_time: f64,
     /// Values changed since the outputs were last computed.
     stale: bool,
@@ -203,7 +212,7 @@ pub struct Instance<M: Model> {
 pub struct FmuState<M: Model> {
     magic: u64,
     state: State,
-    time: f64,
+    run: Run,
     last_successful_time: f64,
     stale: bool,
     model: M,
@@ -240,21 +249,43 @@ const COMPUTED: [vars::Causality; 2] = [
 ];
 
 impl<M: Model> Instance<M> {
-    const MAGIC: u64 = magic(M::GUID, b"instance");
+    const MAGIC: u64 = magic(Desc::<M>::GUID, b"instance");
 
     /// A new instance in state Instantiated.
     pub fn new(logger: Logger) -> Self {
-        let mut model = M::new();
-        model.set_tolerance(M::DEFAULT_TOLERANCE);
         Instance {
             magic: Self::MAGIC,
             states: Vec::new(),
             logger,
             state: State::Instantiated,
-            time: 0.0,
+            run: Self::fresh_run(),
             last_successful_time: 0.0,
             stale: true,
-            model,
+            model: Self::fresh_model(),
+        }
+    }
+
+    /// The model at its start values with what they imply computed.
+    fn fresh_model() -> M {
+        let mut model = M::new();
+        model.initialize(&Self::fresh_run());
+        model
+    }
+
+    /// The run of a new instance: default tolerance, time 0, no input rates.
+    fn fresh_run() -> Run {
+        const {
+            assert!(
+                Desc::<M>::INPUTS.len() <= MAX_INPUTS,
+                "more real inputs than MAX_INPUTS"
+            )
+        };
+        Run {
+            rtol: Desc::<M>::DEFAULT_TOLERANCE,
+            start_time: 0.0,
+            time: 0.0,
+            inputs: Desc::<M>::INPUTS,
+            rates: [0.0; MAX_INPUTS],
         }
     }
 
@@ -324,7 +355,7 @@ impl<M: Model> Instance<M> {
 
     /// Current communication time.
     pub fn time(&self) -> f64 {
-        self.time
+        self.run.time
     }
 
     /// fmi2SetupExperiment.
@@ -353,11 +384,11 @@ impl<M: Model> Instance<M> {
                 )));
             }
         }
-        self.model
-            .set_tolerance(tolerance.unwrap_or(M::DEFAULT_TOLERANCE));
-        self.model.set_start_time(start_time);
-        self.time = start_time;
+        self.run.rtol = tolerance.unwrap_or(Desc::<M>::DEFAULT_TOLERANCE);
+        self.run.start_time = start_time;
+        self.run.time = start_time;
         self.last_successful_time = start_time;
+        self.stale = true;
         Ok(())
     }
 
@@ -375,7 +406,7 @@ impl<M: Model> Instance<M> {
             .check_run()
             .map_err(|m| error(format!("{F}: {m}")))?;
         let mut model = self.model.clone();
-        model.initialize();
+        model.initialize(&self.run);
         // The last line of defence behind the model's own checks and the declared
         // ranges: no run starts with a value that is not a number.
         if let Some((info, x)) = first_non_finite(model.variables(), &COMPUTED) {
@@ -400,11 +431,9 @@ impl<M: Model> Instance<M> {
     /// fmi2Reset: back to Instantiated with the start values; a run after it is
     /// bit-identical to one on a fresh instance.
     pub fn reset(&mut self) -> CallResult {
-        let mut model = M::new();
-        model.set_tolerance(M::DEFAULT_TOLERANCE);
-        self.model = model;
+        self.model = Self::fresh_model();
         self.state = State::Instantiated;
-        self.time = 0.0;
+        self.run = Self::fresh_run();
         self.last_successful_time = 0.0;
         self.stale = true;
         Ok(())
@@ -420,7 +449,7 @@ impl<M: Model> Instance<M> {
         let found = match self.state {
             State::Instantiated | State::InitializationMode => {
                 let mut model = self.model.clone();
-                model.initialize();
+                model.initialize(&self.run);
                 let found = first_non_finite(model.variables(), &COMPUTED);
                 if found.is_none() {
                     self.model = model;
@@ -430,7 +459,7 @@ impl<M: Model> Instance<M> {
             _ => {
                 // Only the outputs change; keep the values to put back.
                 let saved = *self.model.variables();
-                self.model.update_outputs();
+                self.model.update_outputs(&self.run);
                 let found = first_non_finite(self.model.variables(), &COMPUTED);
                 if found.is_some() {
                     *self.model.variables_mut() = saved;
@@ -570,24 +599,24 @@ impl<M: Model> Instance<M> {
         values: &[f64],
     ) -> CallResult {
         const F: &str = "fmi2SetRealInputDerivatives";
-        if !M::CAN_INTERPOLATE_INPUTS {
+        if !Desc::<M>::CAN_INTERPOLATE_INPUTS {
             return Err(error(format!("{F}: canInterpolateInputs is false")));
         }
-        let mut candidate = self.model.clone();
+        let mut rates = self.run.rates;
         for ((&vr, &order), &value) in vrs.iter().zip(orders).zip(values) {
             let info = Self::real_of(vr, vars::Causality::Input, "an input", F)?;
-            if order < 1 {
+            if order != 1 {
                 return Err(error(format!(
-                    "{F}: order = {order} for {} is not allowed: derivative orders start at 1",
+                    "{F}: {}: order {order} is not supported: inputs vary at most linearly over a step (order 1)",
                     info.name
                 )));
             }
             check_finite(F, info.name, value)?;
-            candidate
-                .set_input_derivative(vr, order as u32, value)
-                .map_err(|m| error(format!("{F}: {}: {m}", info.name)))?;
+            let i = self.run.inputs.iter().position(|&i| i == vr);
+            // The table lists every real input, so the lookup above found it there.
+            rates[i.unwrap_or(0)] = value;
         }
-        self.model = candidate;
+        self.run.rates = rates;
         self.stale = true;
         Ok(())
     }
@@ -600,7 +629,7 @@ impl<M: Model> Instance<M> {
         values: &mut [f64],
     ) -> CallResult {
         const F: &str = "fmi2GetRealOutputDerivatives";
-        let max = M::MAX_OUTPUT_DERIVATIVE_ORDER;
+        let max = Desc::<M>::MAX_OUTPUT_DERIVATIVE_ORDER;
         if max == 0 {
             return Err(error(format!("{F}: maxOutputDerivativeOrder is 0")));
         }
@@ -617,7 +646,7 @@ impl<M: Model> Instance<M> {
         for ((out, &vr), &order) in values.iter_mut().zip(vrs).zip(orders) {
             let d = self
                 .model
-                .output_derivative(vr, order as u32)
+                .derivative(&self.run, vr, By::Time(order as u32))
                 .map_err(|m| error(format!("{F}: {m}")))?;
             if !d.is_finite() {
                 return Err(error(format!(
@@ -640,7 +669,7 @@ impl<M: Model> Instance<M> {
         dv_unknown: &mut [f64],
     ) -> CallResult {
         const F: &str = "fmi2GetDirectionalDerivative";
-        if !M::PROVIDES_DIRECTIONAL_DERIVATIVE {
+        if !Desc::<M>::PROVIDES_DIRECTIONAL_DERIVATIVE {
             return Err(error(format!(
                 "{F}: providesDirectionalDerivative is false"
             )));
@@ -668,7 +697,7 @@ impl<M: Model> Instance<M> {
             for (&k, &dv) in knowns.iter().zip(dv_known) {
                 let j = self
                     .model
-                    .partial_derivative(u, k)
+                    .derivative(&self.run, u, By::Input(k))
                     .map_err(|m| error(format!("{F}: {m}")))?;
                 sum += j * dv;
             }
@@ -693,21 +722,25 @@ impl<M: Model> Instance<M> {
                 Short(h)
             )));
         }
-        let slack = 1e-9 * (1.0 + self.time.abs());
-        if !current.is_finite() || (current - self.time).abs() > slack {
+        let slack = 1e-9 * (1.0 + self.run.time.abs());
+        if !current.is_finite() || (current - self.run.time).abs() > slack {
             return Err(error(format!(
                 "fmi2DoStep: currentCommunicationPoint = {} does not match the FMU's time {} \
                  (the step must start where the previous one ended)",
                 Short(current),
-                Short(self.time)
+                Short(self.run.time)
             )));
         }
         self.refresh("fmi2DoStep")?;
         let t_end = current + h;
-        if t_end > self.time {
-            if let Err(f) = self.model.do_step(self.time, t_end) {
-                self.time = f.time;
-                self.last_successful_time = f.time;
+        if t_end > self.run.time {
+            let result = self.model.do_step(&self.run, t_end);
+            let end = result.as_ref().map_or_else(|f| f.time, |()| t_end);
+            self.hold_inputs(end);
+            self.run.time = end;
+            self.last_successful_time = end;
+            self.model.update_outputs(&self.run);
+            if let Err(f) = result {
                 self.state = State::StepFailed;
                 return Err(CallError {
                     status: Status::Discard,
@@ -720,13 +753,11 @@ impl<M: Model> Instance<M> {
                     ),
                 });
             }
-            self.time = t_end;
             // Behind the model's own checks: an output that is not a number ends the
             // run here, named, rather than being served with fmi2OK.
             if let Some((info, x)) =
                 first_non_finite(self.model.variables(), &[vars::Causality::Output])
             {
-                self.last_successful_time = self.time;
                 self.state = State::StepFailed;
                 return Err(CallError {
                     status: Status::Discard,
@@ -740,17 +771,36 @@ impl<M: Model> Instance<M> {
                 });
             }
         }
-        self.last_successful_time = self.time;
+        self.last_successful_time = self.run.time;
         if self.logger.enabled(logger::SOLVER) {
             let mut line = String::new();
             let _ = self.model.step_log(&mut line);
             self.logger.log(
                 fmi_sys::fmi2::fmi2Status_fmi2OK,
                 logger::SOLVER,
-                format_args!("t = {}: {line}", Short(self.time)),
+                format_args!(
+                    "t = {}: rtol {}, {line}",
+                    Short(self.run.time),
+                    Short(self.run.rtol)
+                ),
             );
         }
         Ok(())
+    }
+
+    /// After a step that ended at `end`: each real input stands at its value there and
+    /// holds it, its rate zero, until the importer sets it or its derivative again.
+    fn hold_inputs(&mut self, end: f64) {
+        let t0 = self.run.time;
+        let v = self.model.variables_mut();
+        for (&vr, rate) in self.run.inputs.iter().zip(&mut self.run.rates) {
+            if *rate != 0.0 {
+                if let Some(x) = v.get_real(vr) {
+                    v.set_real(vr, x + *rate * (end - t0));
+                }
+            }
+            *rate = 0.0;
+        }
     }
 
     /// fmi2GetRealStatus(fmi2LastSuccessfulTime).
@@ -763,7 +813,7 @@ impl<M: Model> Instance<M> {
         FmuState {
             magic: FmuState::<M>::MAGIC,
             state: self.state,
-            time: self.time,
+            run: self.run,
             last_successful_time: self.last_successful_time,
             stale: self.stale,
             model: self.model.clone(),
@@ -773,7 +823,7 @@ impl<M: Model> Instance<M> {
     /// fmi2SetFMUstate.
     pub fn set_fmu_state(&mut self, s: &FmuState<M>) {
         self.state = s.state;
-        self.time = s.time;
+        self.run = s.run;
         self.last_successful_time = s.last_successful_time;
         self.stale = s.stale;
         self.model = s.model.clone();
@@ -781,7 +831,7 @@ impl<M: Model> Instance<M> {
 }
 
 impl<M: Model> FmuState<M> {
-    const MAGIC: u64 = magic(M::GUID, b"FMU state");
+    const MAGIC: u64 = magic(Desc::<M>::GUID, b"FMU state");
 
     /// The states an instance can be in when it hands out a state: Error, Fatal and
     /// the asynchronous step states are never entered by these FMUs.
@@ -808,15 +858,32 @@ impl<M: Model> FmuState<M> {
         *self = other;
     }
 
+    /// The model value this state holds.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    /// This state with another model value: for tests that forge serialized states
+    /// (the bytes of `with_model(m).serialize()` carry a valid checksum).
+    pub fn with_model(&self, model: M) -> Self {
+        FmuState {
+            model,
+            ..self.clone()
+        }
+    }
+
     /// The serialized bytes (fmi2SerializeFMUstate).
     pub fn serialize(&self) -> Vec<u8> {
         let mut e = Encoder::default();
         e.u64(self.state as u32 as u64);
-        e.f64(self.time);
+        e.f64(self.run.time);
         e.f64(self.last_successful_time);
         e.bool(self.stale);
+        e.f64(self.run.rtol);
+        e.f64(self.run.start_time);
+        e.f64s(&self.run.rates[..self.run.inputs.len()]);
         self.model.encode(&mut e);
-        e.finish(M::GUID)
+        e.finish(Desc::<M>::GUID)
     }
 
     /// Reads serialized bytes (fmi2DeSerializeFMUstate), refusing anything that is
@@ -828,7 +895,7 @@ impl<M: Model> FmuState<M> {
     /// parameters and outputs recomputed and finite. A checksum catches accidents only;
     /// these checks make a forged state as harmless as a refused call.
     pub fn deserialize(bytes: &[u8]) -> Result<Self, DecodeError> {
-        let mut d = Decoder::open(bytes, M::GUID)?;
+        let mut d = Decoder::open(bytes, Desc::<M>::GUID)?;
         let code = d.u64()?;
         let state = Self::RESTORABLE
             .into_iter()
@@ -848,6 +915,19 @@ impl<M: Model> FmuState<M> {
             )));
         }
         let stale = d.bool("stale")?;
+        let mut run = Instance::<M>::fresh_run();
+        run.time = time;
+        run.rtol = d.f64("tolerance")?;
+        if !(run.rtol > 0.0 && run.rtol < 1.0) {
+            return Err(DecodeError::Invalid(format!(
+                "tolerance = {} is not in (0, 1)",
+                Short(run.rtol)
+            )));
+        }
+        run.start_time = d.f64("startTime")?;
+        for rate in &mut run.rates[..run.inputs.len()] {
+            *rate = d.f64("input derivative")?;
+        }
         let initialized = !matches!(state, State::Instantiated | State::InitializationMode);
         let mut model = M::decode(&mut d, initialized)?;
         d.finish()?;
@@ -875,9 +955,9 @@ impl<M: Model> FmuState<M> {
         // same for a state this FMU wrote, and nothing forged is served.
         if !stale {
             if initialized {
-                model.update_outputs();
+                model.update_outputs(&run);
             } else {
-                model.initialize();
+                model.initialize(&run);
             }
             if let Some((info, x)) = first_non_finite(model.variables(), &COMPUTED) {
                 return Err(DecodeError::Invalid(format!(
@@ -890,7 +970,7 @@ impl<M: Model> FmuState<M> {
         Ok(FmuState {
             magic: Self::MAGIC,
             state,
-            time,
+            run,
             last_successful_time,
             stale,
             model,

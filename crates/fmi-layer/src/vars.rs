@@ -140,6 +140,8 @@ impl VarInfo {
 pub trait VariableStore: Copy + Default {
     /// Every variable, in ModelVariables order.
     const VARIABLES: &'static [VarInfo];
+    /// Value references of the real inputs, in ModelVariables order.
+    const INPUTS: &'static [u32];
     /// modelIdentifier.
     const MODEL_IDENTIFIER: &'static str;
     /// GUID of the model description.

@@ -6,7 +6,7 @@ use std::fmt;
 use dop853::{Dop853, Stats};
 use fmi_layer::snapshot::{DecodeError, Decoder, Encoder};
 use fmi_layer::vars::VariableStore;
-use fmi_layer::{Model, StepFailure};
+use fmi_layer::{By, Model, Run, StepFailure};
 
 use crate::model::{Controller, Params, Ramp, T};
 
@@ -17,16 +17,11 @@ pub mod variables {
 }
 use variables::{vr, Variables};
 
-/// The TractionControl FMU model: variable values, the current time (the setpoint is a
-/// function of time), the input rate and the solver state, all plain data.
+/// The TractionControl FMU model: variable values and the solver state, plain data.
+/// (The setpoint is a function of time: the layer's [`Run`] gives the time.)
 #[derive(Clone, Debug, PartialEq)]
 pub struct TractionControl {
     v: Variables,
-    rtol: f64,
-    /// Current time: the experiment's start time, then the end of the last step.
-    t: f64,
-    /// d(v_meas)/dt for the next step (fmi2SetRealInputDerivatives); 0 after each step.
-    v_meas_rate: f64,
     controller: Controller,
 }
 
@@ -48,9 +43,9 @@ pub fn params(v: &Variables) -> Params {
 }
 
 impl TractionControl {
-    fn refresh_outputs(&mut self) {
+    fn refresh_outputs(&mut self, run: &Run) {
         self.v.T_cmd = self.controller.y[T];
-        self.v.v_set = params(&self.v).setpoint(self.t);
+        self.v.v_set = params(&self.v).setpoint(run.time);
     }
 
     /// The controller's state (integral part, torque command), for tests.
@@ -69,15 +64,10 @@ impl Model for TractionControl {
 
     fn new() -> Self {
         let v = Variables::default();
-        let mut m = TractionControl {
+        TractionControl {
             v,
-            rtol: Self::DEFAULT_TOLERANCE,
-            t: 0.0,
-            v_meas_rate: 0.0,
             controller: Controller::new(v.T0),
-        };
-        m.initialize();
-        m
+        }
     }
 
     fn variables(&self) -> &Variables {
@@ -96,96 +86,54 @@ impl Model for TractionControl {
         params(&self.v).check(self.v.T0)
     }
 
-    fn set_tolerance(&mut self, tolerance: f64) {
-        self.rtol = tolerance;
-    }
-
-    fn set_start_time(&mut self, start_time: f64) {
-        self.t = start_time;
-    }
-
-    fn initialize(&mut self) {
+    fn initialize(&mut self, run: &Run) {
         self.controller = Controller::new(self.v.T0);
         self.v.t_reach = params(&self.v).t_reach();
-        self.refresh_outputs();
+        self.refresh_outputs(run);
     }
 
-    fn update_outputs(&mut self) {
-        self.refresh_outputs();
+    fn update_outputs(&mut self, run: &Run) {
+        self.refresh_outputs(run);
     }
 
-    fn do_step(&mut self, t: f64, t_end: f64) -> Result<(), StepFailure> {
+    fn do_step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure> {
         let v_meas = Ramp {
             value: self.v.v_meas,
-            rate: self.v_meas_rate,
-            t0: t,
+            rate: run.rate(vr::v_meas),
+            t0: run.time,
         };
-        let mut t = t;
-        let r = self
-            .controller
-            .advance(&params(&self.v), v_meas, self.rtol, &mut t, t_end);
-        // The input stands at its value at the end (of what was integrated), held until
-        // the importer sets it or its derivative again.
-        self.t = t;
-        self.v.v_meas = v_meas.at(t);
-        self.v_meas_rate = 0.0;
-        self.refresh_outputs();
-        r.map_err(|e| StepFailure {
-            time: t,
-            message: e.to_string(),
-        })
+        let mut t = run.time;
+        self.controller
+            .advance(&params(&self.v), v_meas, run.rtol, &mut t, t_end)
+            .map_err(|e| StepFailure {
+                time: t,
+                message: e.to_string(),
+            })
     }
 
-    fn set_input_derivative(&mut self, vr: u32, order: u32, value: f64) -> Result<(), String> {
-        if vr != vr::v_meas {
-            return Err(format!(
-                "value reference {vr} is not an input of TractionControl"
-            ));
-        }
-        if order != 1 {
-            return Err(format!(
-                "order {order} is not supported: v_meas varies at most linearly over a step (order 1)"
-            ));
-        }
-        self.v_meas_rate = value;
-        Ok(())
-    }
-
-    fn output_derivative(&self, vr: u32, _order: u32) -> Result<f64, String> {
+    fn derivative(&self, run: &Run, vr: u32, by: By) -> Result<f64, String> {
         let p = params(&self.v);
-        match vr {
-            vr::T_cmd => {
-                let e = p.setpoint(self.t) - self.v.v_meas;
+        match (vr, by) {
+            (vr::T_cmd, By::Time(_)) => {
+                let e = p.setpoint(run.time) - self.v.v_meas;
                 Ok(p.rates(&self.controller.y, e)[T])
             }
-            vr::v_set => Ok(p.setpoint_rate(self.t)),
+            (vr::v_set, By::Time(_)) => Ok(p.setpoint_rate(run.time)),
+            // No output follows v_meas directly (ModelStructure declares no dependency).
+            (vr::T_cmd | vr::v_set, By::Input(vr::v_meas)) => Ok(0.0),
+            (vr::T_cmd | vr::v_set, By::Input(known)) => {
+                Err(format!("value reference {known} is not an input"))
+            }
             _ => Err(format!("value reference {vr} is not an output")),
         }
     }
 
-    fn partial_derivative(&self, unknown: u32, known: u32) -> Result<f64, String> {
-        // No output follows v_meas directly (ModelStructure declares no dependency).
-        match (unknown, known) {
-            (vr::T_cmd | vr::v_set, vr::v_meas) => Ok(0.0),
-            (vr::T_cmd | vr::v_set, _) => Err(format!("value reference {known} is not an input")),
-            _ => Err(format!("value reference {unknown} is not an output")),
-        }
-    }
-
     fn step_log(&self, w: &mut dyn fmt::Write) -> fmt::Result {
-        let ig = &self.controller.integrator;
-        write!(
-            w,
-            "DOP853 (rtol {:e}): {} steps, {} rejected, {} rhs evaluations, next h {:e} s",
-            self.rtol, ig.stats.steps, ig.stats.rejected, ig.stats.rhs_evals, ig.h
-        )
+        write!(w, "{}", self.controller.integrator)
     }
 
     fn encode(&self, e: &mut Encoder) {
         self.v.encode(e);
-        e.f64(self.rtol);
-        e.f64(self.t);
-        e.f64(self.v_meas_rate);
         e.f64s(&self.controller.y);
         e.u64s(&self.controller.integrator.to_words());
     }
@@ -194,22 +142,10 @@ impl Model for TractionControl {
         let mut v = Variables::decode(d)?;
         // Recomputed, not read: what initialization computes from the parameters.
         v.t_reach = params(&v).t_reach();
-        let rtol = d.f64("tolerance")?;
-        if !(rtol > 0.0 && rtol < 1.0) {
-            return Err(DecodeError::Invalid(format!(
-                "tolerance = {} is not in (0, 1)",
-                fmi_layer::Short(rtol)
-            )));
-        }
-        let t = d.f64("time")?;
-        let v_meas_rate = d.f64("d(v_meas)/dt")?;
         let y = d.f64s("integral part and torque command")?;
         let integrator = Dop853::from_words(d.u64s()?).map_err(DecodeError::Invalid)?;
         Ok(TractionControl {
             v,
-            rtol,
-            t,
-            v_meas_rate,
             controller: Controller { y, integrator },
         })
     }

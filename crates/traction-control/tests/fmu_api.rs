@@ -171,7 +171,7 @@ fn traction_control_internal_steps(f: &Fmu) -> u64 {
         .find(|l| l.category == "logSolver")
         .expect("a logSolver line")
         .message;
-    let after = line.split("): ").nth(1).expect("statistics");
+    let after = line.split("DOP853: ").nth(1).expect("statistics");
     after
         .split(' ')
         .next()

@@ -6,7 +6,7 @@ use std::fmt;
 use dop853::{Dop853, Stats};
 use fmi_layer::snapshot::{DecodeError, Decoder, Encoder};
 use fmi_layer::vars::VariableStore;
-use fmi_layer::{Model, StepFailure};
+use fmi_layer::{By, Model, Run, StepFailure};
 
 use crate::model::{Drive, Inputs, Outputs, Params, Ramp};
 
@@ -17,15 +17,10 @@ pub mod variables {
 }
 use variables::{vr, Variables};
 
-/// The TractionDrive FMU model: variable values, input rates and solver state, plain data.
+/// The TractionDrive FMU model: variable values and solver state, plain data.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TractionDrive {
     v: Variables,
-    rtol: f64,
-    /// dT_cmd/dt for the next step (fmi2SetRealInputDerivatives); 0 after each step.
-    torque_rate: f64,
-    /// d(wheel_speed)/dt for the next step; 0 after each step.
-    wheel_speed_rate: f64,
     drive: Drive,
 }
 
@@ -59,19 +54,16 @@ fn set_calculated(v: &mut Variables) {
 }
 
 impl TractionDrive {
-    /// The inputs over a step starting at `t0`: their values and the rates set for it.
-    fn inputs(&self, t0: f64) -> Inputs {
+    /// The inputs from now on: their values and the rates set for this step.
+    fn inputs(&self, run: &Run) -> Inputs {
+        let ramp = |value, vr| Ramp {
+            value,
+            rate: run.rate(vr),
+            t0: run.time,
+        };
         Inputs {
-            torque: Ramp {
-                value: self.v.T_cmd,
-                rate: self.torque_rate,
-                t0,
-            },
-            wheel_speed: Ramp {
-                value: self.v.wheel_speed,
-                rate: self.wheel_speed_rate,
-                t0,
-            },
+            torque: ramp(self.v.T_cmd, vr::T_cmd),
+            wheel_speed: ramp(self.v.wheel_speed, vr::wheel_speed),
         }
     }
 
@@ -98,15 +90,10 @@ impl Model for TractionDrive {
 
     fn new() -> Self {
         let v = Variables::default();
-        let mut m = TractionDrive {
+        TractionDrive {
             v,
-            rtol: Self::DEFAULT_TOLERANCE,
-            torque_rate: 0.0,
-            wheel_speed_rate: 0.0,
             drive: Drive::new(v.w_m0, v.phi0),
-        };
-        m.initialize();
-        m
+        }
     }
 
     fn variables(&self) -> &Variables {
@@ -125,93 +112,49 @@ impl Model for TractionDrive {
         params(&self.v).check()
     }
 
-    fn set_tolerance(&mut self, tolerance: f64) {
-        self.rtol = tolerance;
-    }
-
-    fn initialize(&mut self) {
+    fn initialize(&mut self, _run: &Run) {
         self.drive = Drive::new(self.v.w_m0, self.v.phi0);
         set_calculated(&mut self.v);
         self.refresh_outputs();
     }
 
-    fn update_outputs(&mut self) {
+    fn update_outputs(&mut self, _run: &Run) {
         self.refresh_outputs();
     }
 
-    fn do_step(&mut self, t: f64, t_end: f64) -> Result<(), StepFailure> {
-        let u = self.inputs(t);
-        let mut t = t;
-        let r = self
-            .drive
-            .advance(&params(&self.v), u, self.rtol, &mut t, t_end);
-        // The inputs stand at their values at the end (of what was integrated), held
-        // until the importer sets them or their derivatives again.
-        self.v.T_cmd = u.torque.at(t);
-        self.v.wheel_speed = u.wheel_speed.at(t);
-        self.torque_rate = 0.0;
-        self.wheel_speed_rate = 0.0;
-        self.refresh_outputs();
-        r.map_err(|e| StepFailure {
-            time: t,
-            message: e.to_string(),
-        })
+    fn do_step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure> {
+        let mut t = run.time;
+        self.drive
+            .advance(&params(&self.v), self.inputs(run), run.rtol, &mut t, t_end)
+            .map_err(|e| StepFailure {
+                time: t,
+                message: e.to_string(),
+            })
     }
 
-    fn set_input_derivative(&mut self, vr: u32, order: u32, value: f64) -> Result<(), String> {
-        let rate = match vr {
-            vr::T_cmd => &mut self.torque_rate,
-            vr::wheel_speed => &mut self.wheel_speed_rate,
-            _ => {
-                return Err(format!(
-                    "value reference {vr} is not an input of TractionDrive"
-                ))
-            }
+    fn derivative(&self, run: &Run, vr: u32, by: By) -> Result<f64, String> {
+        let p = params(&self.v);
+        let o = match by {
+            By::Time(_) => p.output_rates(
+                &self.drive.y,
+                self.v.T_cmd,
+                self.v.wheel_speed,
+                run.rate(vr::wheel_speed),
+            ),
+            By::Input(vr::wheel_speed) => p.wheel_speed_sensitivity(),
+            // The torque command acts through the motor's inertia only.
+            By::Input(vr::T_cmd) => Outputs::default(),
+            By::Input(known) => return Err(format!("value reference {known} is not an input")),
         };
-        if order != 1 {
-            return Err(format!(
-                "order {order} is not supported: inputs vary at most linearly over a step (order 1)"
-            ));
-        }
-        *rate = value;
-        Ok(())
-    }
-
-    fn output_derivative(&self, vr: u32, _order: u32) -> Result<f64, String> {
-        let o = params(&self.v).output_rates(
-            &self.drive.y,
-            self.v.T_cmd,
-            self.v.wheel_speed,
-            self.wheel_speed_rate,
-        );
         output_field(&o, vr).ok_or_else(|| format!("value reference {vr} is not an output"))
     }
 
-    fn partial_derivative(&self, unknown: u32, known: u32) -> Result<f64, String> {
-        let sensitivity = match known {
-            vr::wheel_speed => params(&self.v).wheel_speed_sensitivity(),
-            // The torque command acts through the motor's inertia only.
-            vr::T_cmd => Outputs::default(),
-            _ => return Err(format!("value reference {known} is not an input")),
-        };
-        output_field(&sensitivity, unknown)
-            .ok_or_else(|| format!("value reference {unknown} is not an output"))
-    }
-
     fn step_log(&self, w: &mut dyn fmt::Write) -> fmt::Result {
-        let s = self.drive.integrator.stats;
-        write!(
-            w,
-            "DOP853 (rtol {:e}): {} steps, {} rejected, {} rhs evaluations, next h {:e} s",
-            self.rtol, s.steps, s.rejected, s.rhs_evals, self.drive.integrator.h
-        )
+        write!(w, "{}", self.drive.integrator)
     }
 
     fn encode(&self, e: &mut Encoder) {
         self.v.encode(e);
-        e.f64(self.rtol);
-        e.f64(self.torque_rate);
-        e.f64(self.wheel_speed_rate);
         e.f64s(&self.drive.y);
         e.u64s(&self.drive.integrator.to_words());
     }
@@ -220,22 +163,10 @@ impl Model for TractionDrive {
         let mut v = Variables::decode(d)?;
         // Recomputed, not read: what initialization computes from the parameters.
         set_calculated(&mut v);
-        let rtol = d.f64("tolerance")?;
-        if !(rtol > 0.0 && rtol < 1.0) {
-            return Err(DecodeError::Invalid(format!(
-                "tolerance = {} is not in (0, 1)",
-                fmi_layer::Short(rtol)
-            )));
-        }
-        let torque_rate = d.f64("dT_cmd/dt")?;
-        let wheel_speed_rate = d.f64("d(wheel_speed)/dt")?;
         let y = d.f64s("motor speed and twist")?;
         let integrator = Dop853::from_words(d.u64s()?).map_err(DecodeError::Invalid)?;
         Ok(TractionDrive {
             v,
-            rtol,
-            torque_rate,
-            wheel_speed_rate,
             drive: Drive { y, integrator },
         })
     }
