@@ -1,10 +1,6 @@
 //! The fundamental motion: the vehicle as one rigid body of mass m1 + m2* driven by the
-//! torque M against the air drag (physics.md §1, "Fundamental motion"):
-//!
-//! ```text
-//! (m1 + m2*) v' = M/R − c v|v|,   i.e.  a = (M R − c R² v|v|)/((m1 + m2) R² + Θ),
-//! s_f' = v.
-//! ```
+//! torque M against the air drag, (m1 + m2*) v' = M/R − c v|v|, s_f' = v; at constant
+//! torque a Riccati equation, stepped in closed form (`docs/physics.md` §5).
 //!
 //! The drag is written c·v|v| (= the paper's c v² for v > 0) so that it opposes the
 //! motion in both directions, as in the exact solver.
@@ -19,7 +15,8 @@ pub fn acceleration<S: Scalar>(p: &Params, d: &Derived, torque: S, v: S) -> S {
 }
 
 /// Time derivative of the fundamental acceleration for a torque changing at
-/// `torque_rate`, ȧ = (Ṁ/R − 2 c |v| a)/(m1 + m2*) [m/s³].
+/// `torque_rate`, ȧ = (Ṁ/R − 2 c |v| a)/(m1 + m2*) [m/s³]: differentiated by hand, since
+/// the steady state's velocity outputs are built on it (`docs/physics.md` §9).
 pub fn jerk<S: Scalar>(p: &Params, d: &Derived, torque: S, torque_rate: S, v: S) -> S {
     (torque_rate / p.r - v.abs() * acceleration(p, d, torque, v) * (2.0 * p.c)) / d.total_mass
 }
@@ -65,7 +62,7 @@ pub struct FundamentalMotion {
 impl FundamentalMotion {
     /// The motion of the centre of mass of the initial state (`init` as for
     /// [`super::exact::ExactSolver::new`]): v(0) = (m1 x1'(0) + m2* x2'(0))/(m1+m2*),
-    /// s(0) = (m1 x1(0) + m2* x2(0))/(m1+m2*) (physics.md §2 item 8).
+    /// s(0) = (m1 x1(0) + m2* x2(0))/(m1+m2*) (`docs/physics.md` §4 item 8, §5).
     pub fn new(p: &Params, init: &Initial) -> Self {
         let d = p.derived();
         let x2 = p.r * init.phi0;
@@ -122,7 +119,8 @@ impl FundamentalMotion {
 /// v0 < 0 with c > 0).
 ///
 /// With w = v/v_t, v_t = √(M/(cR)), τ = m/(c v_t), the ODE is w' = (1 − w²)/τ, whose
-/// flow is the tanh addition formula, for every w0 ≥ 0 (below, at and above v_t):
+/// flow is the tanh addition formula, for every w0 ≥ 0 (below, at and above v_t;
+/// `docs/physics.md` §5):
 ///
 /// ```text
 /// w(h) = (w0 + T)/(1 + w0 T),  T = tanh(h/τ),
@@ -163,7 +161,8 @@ fn ln_cosh(z: f64) -> f64 {
 }
 
 /// Closed-form fundamental motion at constant torque: (v(t), s_f(t)) from v(0) = `v0`,
-/// s_f(0) = 0. With m = m1 + m2*, the terminal speed v_t = √(M/(cR)) and τ = m/(c v_t):
+/// s_f(0) = 0 (`docs/physics.md` §5). With m = m1 + m2*, the terminal speed
+/// v_t = √(M/(cR)) and τ = m/(c v_t):
 ///
 /// * 0 ≤ v0 < v_t: v = v_t tanh(t/τ + b), b = atanh(v0/v_t),
 ///   s_f = v_t τ [ln cosh(t/τ + b) − ln cosh b];

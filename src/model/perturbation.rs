@@ -1,43 +1,13 @@
-//! The paper's first-order perturbation solution (§4–5) with the corrections of
-//! physics.md §2, integrated as one augmented linear ODE system; and the same expansion
-//! about a fundamental motion corrected by the second-order eccentric force, which
-//! stays in phase through the resonance passage.
+//! The first-order perturbation solution of the paper's §4–5, with its corrections,
+//! integrated as one augmented linear ODE system; and the same expansion about a
+//! fundamental motion corrected by the second-order eccentric force, which stays in phase
+//! through the resonance passage. Derivations: `docs/physics.md` §6 (the series) and §7
+//! (the corrected expansion).
 //!
-//! # Equations
-//!
-//! With x_i = u_i0 + ε u_i1 + δ u_i2 and x = u0 + ε u1 + δ u2 (u_j = u_2j − u_1j), the
-//! expansion of (3)–(4) gives, along the fundamental motion (v, a) of
-//! [`super::fundamental`]:
-//!
-//! ```text
-//! (5)  u10'' = κ1 u0' + ω1² u0
-//! (6)  u20'' = −κ2 u0' − ω2² u0 + (ω/ω1)² a
-//! (7)  u11'' = κ1 u1' + ω1² u1
-//! (8)  u21'' = −κ2 u1' − ω2² u1 + (1/R) u20'² cos(u20/R)
-//! (9)  u12'' = κ1 u2' + ω1² u2 − (1/R) u10'|u10'|
-//! (10) u22'' = −κ2 u2' − ω2² u2 + (1/R)(ω2/ω1)² v|v|
-//! (11) u0''  + κ u0' + ω² u0 = (ω/ω1)² a
-//! (12) u1''  + κ u1' + ω² u1 = (1/R) u20'² cos(u20/R)              (1/R: §2 item 4)
-//! (13) u2''  + κ u2' + ω² u2 = (1/R)(u10'|u10'| + (ω2/ω1)² v|v|)
-//! ```
-//!
-//! with κ2 = k/m2* (§2 item 1) and the square in the drag term (§2 item 2); the drag is
-//! written c·v|v| as in the exact solver. (11)–(13) are (6)−(5), (8)−(7), (10)−(9), so
-//! u2j = u1j + uj holds exactly for the initial data below, and the wheelset terms follow
-//! from the bogie terms: x2 = x1 + x.
-//!
-//! # State: eight numbers, no redundancy
-//!
-//! The equations are linear in the corrections, and only their sums are ever output,
-//! so the ε and δ corrections are carried summed, already multiplied by their small
-//! parameters: w = ε u1 + δ u2 obeys (12)·ε + (13)·δ and w1 = ε u11 + δ u12 obeys
-//! (7)·ε + (9)·δ. (With ε = 0 or δ = 0 this is the single series, so the order tests
-//! of either parameter see it unchanged.)
-//!
-//! The fundamental motion needs no states of its own: (5) + (m2*/m1)·(6) gives
-//! m1 u10'' + m2* u20'' = (m1 + m2*) a, so with the initial data below the zeroth-order
-//! centre of mass moves with the fundamental motion, v = u10' + μ2 u0' (μ2 = m2*/(m1 +
-//! m2*)), at every instant.
+//! In short: x = u0 + w and x1 = u10 + w1, where (u0, u10) is the zeroth order driven by
+//! the fundamental motion and w = ε u1 + δ u2, w1 = ε u11 + δ u12 are the first-order
+//! corrections carried summed (the equations are linear in them and only their sums are
+//! output). Eight states:
 //!
 //! | index | state | | index | state |
 //! |---|---|---|---|---|
@@ -46,54 +16,11 @@
 //! | 2 | u10 | | 6 | w1 = ε u11 + δ u12 |
 //! | 3 | u10' | | 7 | w1' |
 //!
-//! u20 = u10 + u0 and u20' = u10' + u0' (the (u10, u10') ↔ (u20, u20') choice of
-//! physics.md §2, like the exact solver's (x1, v1, x, ẋ)).
-//!
-//! Initial data (physics.md §2 item 8): u0 = x(0), u0' = ẋ(0), u10 = x1(0),
-//! u10' = x1'(0), both corrections 0; so v(0) is the centre-of-mass speed
-//! (m1 x1'(0) + m2* x2'(0))/(m1 + m2*).
-//!
-//! # Outputs
-//!
-//! x = u0 + w, x1 = u10 + w1, x2 = x1 + x, and the same for the velocities. The contact
-//! force is F = M/R − Θ x2''/R² with x2'' to first order, x2'' = u20'' + ε u21'' +
-//! δ u22'' from (6), (8), (10):
-//!
-//! ```text
-//! x2'' = (ω/ω1)² a − κ2 x' − ω2² x + (δ/R)(ω2/ω1)² v|v| + (ε/R) u20'² cos(u20/R).
-//! ```
-//!
-//! # The corrected expansion ([`Expansion::Corrected`])
-//!
-//! The exact wheelset equation carries the eccentric force m2* (ε/R) x2'² cos(x2/R)
-//! (m2* ε/R = m2 e/R²); the first-order series evaluates it on the zeroth-order u20 only.
-//! Its next term, with x2 = u20 + w2, w2 = w1 + w (= ε u21 + δ u22), is
-//!
-//! ```text
-//! g2 = (ε/R) [2 u20' w2' cos(u20/R) − u20'² (w2/R) sin(u20/R)]      (per unit m2*)
-//! ```
-//!
-//! of order ε² (and εδ). It does not average out: at the steady state, with
-//! w2 = μ1 A cos(θ − φ) − μ2 εR cos θ (module [`super::steady`]) and u20' ≈ v,
-//!
-//! ```text
-//! ⟨g2⟩ = μ1 ε A v² sin φ / (2R²) = μ1 κ ε² v⁵ / (2D²),   m2* ⟨g2⟩ = k ε² v⁵ / (2D²) > 0,
-//! ```
-//!
-//! a mean forward force (whose power m2*⟨g2⟩ v equals the damper's mean dissipation
-//! k⟨ẋ²⟩), largest at the resonance. The first-order series omits it, so its centre of
-//! mass falls behind the exact one by ∫∫⟨g2⟩: a wheel-phase error that grows
-//! secularly after the resonance (physics.md §5). The corrected expansion adds g2, as
-//! computed from the first-order state itself (so it lags through the passage as the
-//! true force does), to the force that drives the fundamental motion:
-//!
-//! ```text
-//! a = (M/R − c v|v| + m2* g2)/(m1 + m2*),
-//! ```
-//!
-//! which enters (6), (11) and x2'' through (ω/ω1)² a. Nothing else changes: it is the
-//! paper's expansion about a better fundamental motion, at the cost of one more
-//! sin/cos pair per right-hand side.
+//! u20 = u10 + u0, x2 = x1 + x. The fundamental motion needs no state: with the corrected
+//! κ2 the zeroth-order centre of mass moves with it, v = u10' + μ2 u0'
+//! (`docs/physics.md` §6.2). F uses x2'' to first order (`docs/physics.md` §6.3).
+//! [`Expansion::Corrected`] adds the second-order eccentric force g2, computed from this
+//! state, to the force that drives the fundamental motion (`docs/physics.md` §7).
 
 use super::dual::{Dual, Scalar};
 use super::exact::{contact_force, held, moving, Outputs, X_SCALE};
@@ -128,7 +55,7 @@ pub enum Expansion {
     /// The paper's first-order solution.
     FirstOrder,
     /// The first-order solution about a fundamental motion that carries the
-    /// second-order eccentric force g2 (module docs).
+    /// second-order eccentric force g2 (`docs/physics.md` §7).
     Corrected,
 }
 
@@ -170,7 +97,7 @@ impl Series<'_> {
         self.d.omega_sq / self.d.omega1_sq
     }
 
-    /// Fundamental speed v = u10' + μ2 u0' (module docs).
+    /// Fundamental speed v = u10' + μ2 u0' (`docs/physics.md` §6.2).
     pub fn fundamental_speed<S: Scalar>(&self, y: &[S; N]) -> S {
         y[U10D] + y[U0D] * (self.d.m2_eff / self.d.total_mass)
     }
@@ -205,7 +132,7 @@ impl Series<'_> {
         (v, a, first)
     }
 
-    /// Wheelset acceleration x2'' to first order (module docs).
+    /// Wheelset acceleration x2'' to first order (`docs/physics.md` §6.3).
     pub fn wheelset_acceleration<S: Scalar>(&self, torque: S, y: &[S; N]) -> S {
         let (p, d) = (self.p, self.d);
         let (v, a, eccentric) = self.common(torque, y);
@@ -290,9 +217,9 @@ pub struct PerturbationSolver {
 }
 
 impl PerturbationSolver {
-    /// The solver at the initial state (physics.md §2 item 8). `init` means what it
-    /// means for [`super::exact::ExactSolver::new`]: x2(0) = R φ0, x1(0) = x2(0) − x0,
-    /// x1'(0) = v0, x2'(0) = v0 + ẋ0.
+    /// The solver at the initial state (`docs/physics.md` §4 item 8, §6.2). `init` means
+    /// what it means for [`super::exact::ExactSolver::new`]: x2(0) = R φ0,
+    /// x1(0) = x2(0) − x0, x1'(0) = v0, x2'(0) = v0 + ẋ0.
     pub fn new(p: &Params, init: &Initial, expansion: Expansion) -> Self {
         let mut y = [0.0; N];
         y[U0] = init.x0;
@@ -505,8 +432,8 @@ mod tests {
         }
     }
 
-    /// Through the resonance the time signal drifts in phase (physics.md §5), but the
-    /// envelope stays accurate: the peak |x| of a run-up through v_res agrees.
+    /// Through the resonance the time signal drifts in phase (`docs/physics.md` §6.4), but
+    /// the envelope stays accurate: the peak |x| of a run-up through v_res agrees.
     #[test]
     fn run_up_envelope_matches_exact() {
         let p = Params::default();
@@ -587,10 +514,10 @@ mod tests {
         })
     }
 
-    /// The first-order series drifts in phase after the resonance passage (physics.md
-    /// §5); the corrected expansion stays within 1 % of the peak amplitude at the
-    /// default e and within 5 % at 4 e (the targets of the `perturbationCorrected`
-    /// solver), and is far better than the first order at both.
+    /// The first-order series drifts in phase after the resonance passage
+    /// (`docs/physics.md` §6.4, §7); the corrected expansion stays within 1 % of the peak
+    /// amplitude at the default e and within 5 % at 4 e (the targets of the
+    /// `perturbationCorrected` solver), and is far better than the first order at both.
     #[test]
     fn corrected_expansion_stays_in_phase_through_resonance() {
         let e = Params::default().e;
@@ -624,9 +551,10 @@ mod tests {
         assert!(check(&p).unwrap_err().starts_with("m1 = -1"));
     }
 
-    /// The zeroth-order centre of mass moves with the fundamental motion (physics.md §2
-    /// item 8): its speed and position against the closed-form tanh solution of
-    /// [`super::super::fundamental::closed_form`], an independent reference.
+    /// The zeroth-order centre of mass moves with the fundamental motion
+    /// (`docs/physics.md` §4 item 8, §6.2): its speed and position against the closed-form
+    /// tanh solution of [`super::super::fundamental::closed_form`], an independent
+    /// reference.
     #[test]
     fn zeroth_order_centre_of_mass_follows_fundamental_motion() {
         let p = Params::default();

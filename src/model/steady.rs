@@ -1,91 +1,20 @@
-//! The steady-state (quasi-static) solution, formula (17) of the paper, evaluated
-//! along the fundamental motion.
-//!
-//! # Relative displacement
+//! The steady-state (quasi-static) solution, formula (17) of the paper, evaluated along
+//! the fundamental motion; the derivation is `docs/physics.md` §8.
 //!
 //! ```text
-//! x = x̄ + A(v) cos(θ − φ(v)),
-//! x̄ = a/ω1² + δ v|v|/(R ω1²)                      (= (m1 a + c v|v|)/s)
-//! A(v) = ε R v² / √((R²ω² − v²)² + (Rκv)²)
-//! φ(v) = atan2(Rκv, R²ω² − v²)                     (∈ (0, π) for v > 0; §2 item 10)
+//! x = x̄ + A(v) cos(θ − φ(v)),   x̄ = a/ω1² + δ v|v|/(R ω1²),   A(v) = ε R v²/D,
+//! φ(v) = atan2(Rκv, R²ω² − v²),  D = √((R²ω² − v²)² + (Rκv)²),   θ = (s + μ1 x̄)/R
+//! x1 = s − μ2 εR cos θ − μ2 x,   x2 = s − μ2 εR cos θ + μ1 x
 //! ```
 //!
-//! with the current fundamental speed v and acceleration a (physics.md §2 item 10). For
-//! v < 0 the same atan2 gives φ ∈ (−π, 0), which is the steady response to a wheel
-//! turning backwards. κ is the corrected κ1 + k/m2*.
-//!
-//! # Where the wheel is: x1, x2 and the angle θ
-//!
-//! Write μ1 = m1/(m1+m2*), μ2 = m2*/(m1+m2*) and the centre of mass
-//! X_c = μ1 x1 + μ2 x2 = x2 − μ1 x = x1 + μ2 x, so x1 = X_c − μ2 x and
-//! x2 = X_c + μ1 x. Adding (1) and (2) with F eliminated,
-//!
-//! ```text
-//! (m1 + m2*) X_c'' = M/R − c x1'|x1'| + m2* (ε/R) x2'² cos(x2/R).
-//! ```
-//!
-//! The fundamental motion carries the first two terms with x1' replaced by v; in the
-//! steady state x1' − v is O(ε), so the drag difference 2cv(x1' − v) is O(εδ) and is
-//! dropped. The eccentric term is first order: it makes the centre of mass oscillate
-//! about the fundamental motion. At speed v (Ω = v/R, x2' ≈ v, x2/R ≈ θ) the steady
-//! solution of X_h'' = μ2 (ε/R) v² cos θ is
-//!
-//! ```text
-//! X_h = −μ2 ε R cos θ        (= −(m2 e/(m1+m2*)) cos θ, independent of v)
-//! ```
-//!
-//! so X_c = s + X_h, where s is the centre-of-mass position of the fundamental motion
-//! (the solver's state, s(0) = X_c(0)), and
-//!
-//! ```text
-//! x1 = s − μ2 εR cos θ − μ2 x,     x2 = s − μ2 εR cos θ + μ1 x.
-//! ```
-//!
-//! The angle in (17) is the zeroth-order wheel angle (§6 of the paper sets u20 = s):
-//! θ = (s + μ1 x̄)/R, i.e. the wheel position without its O(ε) oscillation. The paper's
-//! cos(s/R − φ) is this with the quasi-static offset μ1 x̄ (micrometres to millimetres)
-//! neglected.
-//!
-//! # Rates
-//!
-//! Every rate is the time derivative along the fundamental motion at constant torque:
-//! v' = a, a' = −2c|v|a/(m1+m2*) ([`super::fundamental::jerk`]), s' = v, so
-//!
-//! ```text
-//! x̄' = a'/ω1² + 2δ|v|a/(Rω1²),   θ' = (v + μ1 x̄')/R,
-//! x' = x̄' + A'(v) a cos(θ − φ) − A sin(θ − φ) (θ' − φ'(v) a),
-//! X_h' = μ2 εR θ' sin θ,   v1 = v + X_h' − μ2 x',   v2 = v + X_h' + μ1 x',
-//! A'(v) = εR (2v D² − v² (R²κ² v − 2v(R²ω² − v²))) / D³,
-//! φ'(v) = Rκ(R²ω² + v²)/D²,   D² = (R²ω² − v²)² + (Rκv)².
-//! ```
-//!
-//! # Contact force
-//!
-//! F = M/R − Θ x2''/R² with x2'' from equation (2) itself (the balance the exact solver
-//! uses), evaluated at the steady state:
-//! m2* x2'' = M/R − s x − k x' + (m2 e/R²) x2'² cos(x2/R). Its mean part is
-//! M/R − s x̄ = m2* a exactly. Its harmonic part, with x_h = Re(X e^{iθ}),
-//! X = εRΩ²/(ω² − Ω² + iκΩ) (this is (17)), is
-//!
-//! ```text
-//! x2_h'' = μ1 x_h'' + X_h'' = Re(εRΩ² (μ2 − μ1 Ω²/(ω² − Ω² + iκΩ)) e^{iθ})
-//!        = Re(εRΩ² (ω1² − Ω² + iκ1Ω)/(ω² − Ω² + iκΩ) e^{iθ})
-//! ```
-//!
-//! using μ1 + μ2 = 1, μ2 ω² = ω1², μ2 κ = κ1. (The same follows from (2):
-//! −ω2² x_h − κ2 x_h' + (ε/R)v² cos θ, since μ1 ω² = ω2² and μ1 κ = κ2.) Hence
-//!
-//! ```text
-//! |F_h| = Θ ε v² √((R²ω1² − v²)² + (Rκ1 v)²) / (R³ √((R²ω² − v²)² + (Rκv)²)),
-//! ```
-//!
-//! [`f_amplitude`]: the eccentric force itself enters x2'' (through X_h''), and the
-//! wheel stands nearly still at Ω = ω1 (the bogie acts as a vibration absorber), where
-//! the force oscillation has a minimum.
-//!
-//! Quasi-static means: v, a change slowly against the oscillation; near the resonance
-//! the dynamic response lags and (17) gives the right amplitude curve but not the
-//! right time signal (physics.md §5). A torque step makes x̄ (and so x) jump.
+//! with the current fundamental speed v, acceleration a and centre-of-mass position s
+//! (`docs/physics.md` §8.1–8.2; the atan2 phase is `docs/physics.md` §4 item 10). The
+//! velocities are the time derivatives of these positions along the motion, written out
+//! by hand because this solver has no velocity states (`docs/physics.md` §8.3); F comes
+//! from equation (2) at this state, and [`f_amplitude`] is the amplitude of its
+//! oscillation (`docs/physics.md` §8.4). Quasi-static: the amplitude curve is right, but
+//! there is no start transient, and near the resonance of an accelerating run the time
+//! signal is off in phase (`docs/physics.md` §8.6).
 
 use super::dual::{Dual, Scalar};
 use super::exact::{contact_force, Outputs};
@@ -160,13 +89,14 @@ pub fn f_amplitude_at<S: Scalar>(p: &Params, d: &Derived, v: S) -> S {
 
 /// Amplitude of the contact-force oscillation that goes with (17) \[N\]:
 /// |F_h| = Θ ε v² √((R²ω1² − v²)² + (Rκ1v)²) / (R³ √((R²ω² − v²)² + (Rκv)²))
-/// (derivation in the module docs; it includes the eccentric force's own share of x2'').
+/// (derivation in `docs/physics.md` §8.4; it includes the eccentric force's own share of
+/// x2'').
 pub fn f_amplitude(p: &Params, v: f64) -> f64 {
     f_amplitude_at(p, &p.derived(), v)
 }
 
 /// Speed at which the (17) amplitude peaks, v* = Rω/√(1 − 2ζ²), ζ = κ/(2ω)
-/// (physics.md §2 item 11); `None` if 2ζ² ≥ 1 (no interior peak).
+/// (`docs/physics.md` §4 item 11); `None` if 2ζ² ≥ 1 (no interior peak).
 pub fn peak_speed(p: &Params) -> Option<f64> {
     peak_speed_with(p.r, &p.derived())
 }
@@ -199,8 +129,8 @@ pub fn check(p: &Params) -> Result<(), String> {
 }
 
 /// The steady-state outputs at fundamental speed `v`, centre-of-mass position `s`,
-/// torque `torque` changing at `torque_rate` (module docs). Pure function of its
-/// arguments, generic over [`Scalar`] for exact derivatives; no allocation.
+/// torque `torque` changing at `torque_rate` (`docs/physics.md` §8). Pure function of
+/// its arguments, generic over [`Scalar`] for exact derivatives; no allocation.
 pub fn evaluate<S: Scalar>(
     p: &Params,
     d: &Derived,
@@ -247,10 +177,10 @@ pub fn evaluate<S: Scalar>(
     }
 }
 
-/// The steady-state solver: the fundamental motion integrated by DOP853, with (17) and
-/// the relations of the module docs evaluated on it. Plain `Copy` data. Only the centre
-/// of mass is taken from the initial state; the relative motion is the steady state
-/// from the start.
+/// The steady-state solver: the fundamental motion (closed-form steps, or DOP853 where
+/// there is none), with (17) and the relations of `docs/physics.md` §8 evaluated on it.
+/// Plain `Copy` data. Only the centre of mass is taken from the initial state; the
+/// relative motion is the steady state from the start.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SteadySolver {
     /// The fundamental motion (v, s).
@@ -491,7 +421,7 @@ mod tests {
         let d = p.derived();
         for v in [12.0, d.v_res, 28.0] {
             let ex = exact_harmonics(&p, v);
-            // The O(ε²) mean eccentric force drifts the speed slightly (physics.md §3):
+            // The O(ε²) mean eccentric force drifts the speed slightly (docs/physics.md §7):
             // evaluate the formulas at the measured mean speed.
             let vm = ex.v_mean;
             let (a_ex, a_17) = (amp(ex.x), x_amplitude(&p, vm));
