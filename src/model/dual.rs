@@ -1,8 +1,12 @@
 //! Forward-mode automatic differentiation: the output formulas are written once, generic
 //! over [`Scalar`], and evaluated on [`f64`] for values and on [`Dual`] for exact first
 //! derivatives (time derivatives of the outputs along the motion, and their partial
-//! derivatives by the torque), so no formula is differentiated by hand and none by
-//! finite differences.
+//! derivatives by the torque), none by finite differences. The derivatives an importer
+//! asks for are never written by hand. Some of the formulas being differentiated are
+//! themselves hand-written rates: the steady-state solver's velocity outputs (x', v1, v2
+//! from A'(v), φ'(v), x̄', θ') and the fundamental motion's jerk, because that solver has
+//! no velocity states; the duals differentiate them once more, so nothing is
+//! differentiated twice by hand (`docs/physics.md` §9).
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
