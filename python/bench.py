@@ -6,7 +6,7 @@ through the FMI C ABI, every solver at several tolerances), which writes its fig
 a TSV file and the reference solution (x at the communication points of the
 DefaultExperiment, exact solver at rtol 1e-13) to a binary file. This script then
 
-* solves the same equations (physics.md section 1, state (x1, v1, x, x')) with scipy's
+* solves the same equations (docs/physics.md §2, state (x1, v1, x, x')) with scipy's
   ``solve_ivp`` (DOP853 and LSODA) at several tolerances, output at the same
   communication points, and measures the error in x against the same reference;
 * times one ``fmi2DoStep`` at H = 1 ms through fmpy's ``FMU2Slave`` against fmpy's
@@ -94,7 +94,7 @@ def make_rhs(p: dict[str, float]):
 
     x1'' = (s x + k x' - c v1|v1|)/m1,
     x2'' = (-s x - k x' + (m2 e/R^2) v2^2 cos(x2/R) + M/R)/m2*, m2* = m2 + Theta/R^2,
-    with x = x2 - x1, v2 = v1 + x' (physics.md section 1); written the way a Python
+    with x = x2 - x1, v2 = v1 + x' (docs/physics.md §2); written the way a Python
     user would: plain floats and math.cos, constants hoisted out of the function.
     """
     m1, s, k, c, R = p["m1"], p["s"], p["k"], p["c"], p["R"]

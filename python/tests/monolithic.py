@@ -1,6 +1,6 @@
 """Monolithic reference of the coupled system: wheelset + drive + controller as ONE ODE
 system, integrated by scipy's solve_ivp (DOP853, tight tolerance). Written from the
-equations (physics.md section 1, the FMUs' documented model equations), independently of
+equations (docs/physics.md §2 and §10, the FMUs' documented model equations), independently of
 the FMUs' code and of python/coupled.py.
 
 State y = (x1, v1, x, x_dot, w_m, phi, z, T):

@@ -105,7 +105,7 @@ def test_demo_skips_missing_and_failing_solvers(fmu_path, tmp_path, capsys, monk
 def test_formula_17_and_the_allowed_gpe(model_description, fmu_dir):
     model = demo.ModelConstants(demo.start_values(model_description))
     v_res = model.p["R"] * math.sqrt(model.omega_sq)
-    # physics.md section 4: the (17) amplitude peaks near v_res at 2.62 mm; linear in e.
+    # docs/physics.md §11: the (17) amplitude peaks near v_res at 2.62 mm; linear in e.
     assert float(model.x_amplitude(v_res)) == pytest.approx(2.62e-3, rel=2e-3)
     assert float(model.x_amplitude(v_res, e=1e-4)) == pytest.approx(
         float(model.x_amplitude(v_res)) / 5, rel=1e-12)

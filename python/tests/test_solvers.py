@@ -20,7 +20,7 @@ SOLVERS = {1: "exact", 2: "perturbation", 3: "steadyState", 4: "perturbationCorr
 
 def formula_17(p, v):
     """(x amplitude, F amplitude) of formula (17) and its force companion at speed v,
-    written again from physics.md and the FMU documentation."""
+    written again from docs/physics.md §8 and the FMU documentation."""
     m2_eff = p["m2"] + p["Theta"] / p["R"] ** 2
     w1_sq = p["s"] / p["m1"]
     w_sq = w1_sq + p["s"] / m2_eff
@@ -83,7 +83,7 @@ def test_resonance_outputs_are_formula_17_at_the_fundamental_speed(runs):
 
 def test_approximate_solvers_against_exact(runs, fmu):
     """The envelope of x agrees for every solver; the time signal of the first-order
-    series drifts after the resonance (physics.md section 5), the corrected one stays
+    series drifts after the resonance (docs/physics.md §6.4), the corrected one stays
     within 1 % of the peak amplitude."""
     with fmu.started() as slave:
         omega = fmu.get(slave, ["omega"])[0]

@@ -1,5 +1,5 @@
 //! The exact solver: the nonlinear equations (1)–(2) with the pure-rolling force
-//! eliminated (physics.md §1), integrated by DOP853.
+//! eliminated (`docs/physics.md` §2), integrated by DOP853.
 //!
 //! State y = (x1, v1, x, ẋ) with x = x2 − x1: x is millimetres while x1 and x2 grow to
 //! kilometres, and integrating x directly keeps its error independent of |x1|.

@@ -1,10 +1,13 @@
-//! Tests that pin the corrections of physics.md §2 to the paper's printed formulas:
+//! Tests that pin the corrections of `docs/physics.md` §4 to the paper's printed formulas:
 //! each correction is checked against an independent reference (the exact solver or a
-//! closed form), and the printed form is shown to fail the same check.
+//! closed form) by a check that the printed form fails. Items 1, 5 and 6 run the printed
+//! form beside the corrected one; the order tests of items 2 and 4 run the corrected
+//! series only (the printed forms, run once by hand, give first-order error ratios of
+//! 4.0 and 2.0 and fail them).
 //!
 //! Where each item is pinned:
 //!
-//! | §2 item | correction | test |
+//! | §4 item | correction | test |
 //! |---|---|---|
 //! | 1 | κ2 = k/m2* | `steady::tests::kappa2_correction_is_pinned_by_the_exact_model` (printed: peak × ~0.55) |
 //! | 2 | (ω2 v/ω1)² in (4) | `perturbation::tests::error_is_second_order_in_delta` (printed: error O(δ), ratio ~4 not 16) |

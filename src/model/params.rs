@@ -1,9 +1,9 @@
 //! Parameters of the wheelset/bogie model and the quantities derived from them
-//! (physics.md §1, with the corrected κ2 = k/m2*).
+//! (`docs/physics.md` §3, with the corrected κ2 = k/m2* of §4 item 1).
 
 use real_display::Short;
 
-/// Physical parameters (per wheelset). Defaults: a metro motor car, physics.md §4.
+/// Physical parameters (per wheelset). Defaults: a metro motor car, `docs/physics.md` §11.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
     /// Bogie frame (+ carbody share) mass m1 [kg].
@@ -39,7 +39,7 @@ impl Default for Params {
     }
 }
 
-/// Quantities derived from [`Params`] (physics.md §1).
+/// Quantities derived from [`Params`] (`docs/physics.md` §3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Derived {
     /// Effective wheelset mass m2* = m2 + Θ/R².
@@ -54,7 +54,7 @@ pub struct Derived {
     pub omega: f64,
     /// κ1 = k/m1.
     pub kappa1: f64,
-    /// κ2 = k/m2* (the paper prints k/m2; physics.md §2 item 1).
+    /// κ2 = k/m2* (the paper prints k/m2; `docs/physics.md` §4 item 1).
     pub kappa2: f64,
     /// κ = κ1 + κ2.
     pub kappa: f64,
@@ -70,7 +70,8 @@ pub struct Derived {
     pub total_mass: f64,
 }
 
-/// The fastest rate (ω or κ, 1/s) of the relative motion the FMU accepts.
+/// The fastest rate (ω or κ, 1/s) of the relative motion the FMU accepts
+/// (`docs/physics.md` §12).
 pub const MAX_RATE: f64 = 1e5;
 
 impl Params {
@@ -192,9 +193,11 @@ pub struct Initial {
 mod tests {
     use super::*;
 
-    /// The derived values of physics.md §4, which were computed independently.
+    /// The derived values of the default parameters against the ones computed by hand in
+    /// `docs/physics.md` §11, and the balance m1 κ1 = m2* κ2 = k that only the corrected
+    /// κ2 gives (`docs/physics.md` §4 item 1).
     #[test]
-    fn derived_defaults_match_physics_md() {
+    fn derived_defaults_match_hand_computed_values() {
         let d = Params::default().derived();
         let close = |a: f64, b: f64, tol: f64| (a - b).abs() <= tol * b.abs();
         assert!(close(d.m2_eff, 3122.5, 1e-4), "{}", d.m2_eff);

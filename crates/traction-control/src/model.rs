@@ -11,7 +11,8 @@
 //! ```
 //!
 //! The output is the state T, so the controller has no direct feedthrough from v_meas.
-//! States (z, T) start at (T0, T0).
+//! States (z, T) start at (T0, T0). The equations and defaults beside the wheelset's:
+//! `docs/physics.md` §10–11 (at the workspace root).
 
 use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
 use real_display::Short;

@@ -14,12 +14,14 @@
 //!
 //! Both inputs may vary linearly over a communication step (input derivatives of order 1).
 //! With the wheel speed held, φ obeys the damped oscillator J_m φ'' + d_c φ' + k_c φ = T,
-//! whose closed form the tests use.
+//! whose closed form the tests use. The equations, defaults and limits beside the
+//! wheelset's: `docs/physics.md` §10–12 (at the workspace root).
 
 use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
 use real_display::Short;
 
-/// The fastest rate (ω_c or d_c/J_m, 1/s) of the coupling mode the FMU accepts.
+/// The fastest rate (ω_c or d_c/J_m, 1/s) of the coupling mode the FMU accepts
+/// (`docs/physics.md` §12).
 pub const MAX_RATE: f64 = 1e5;
 
 /// The drive's parameters.
