@@ -19,7 +19,7 @@ pub enum SolverKind {
     /// Formula (17) along the fundamental motion.
     SteadyState,
     /// The first-order series about a fundamental motion corrected by the
-    /// second-order eccentric force ([`perturbation`] module docs).
+    /// second-order eccentric force (`docs/physics.md` §7).
     PerturbationCorrected,
 }
 
