@@ -2,6 +2,10 @@
 //! ABI, under every solver: each against something independent of it (a closed form,
 //! finite differences of the FMU's own outputs).
 
+// Reference formulas in tests may use std's maths: only the models' own code must be
+// bit-identical across platforms (see clippy.toml).
+#![allow(clippy::disallowed_methods)]
+
 mod common;
 
 use common::*;

@@ -3,6 +3,9 @@
 //! tanh solution (every solver's `v_fund`), and the paper's formula (17) at constant
 //! speed, below, at and above resonance.
 
+// Reference formulas in tests may use std's maths: only the models' own code must be
+// bit-identical across platforms (see clippy.toml).
+#![allow(clippy::disallowed_methods)]
 #![allow(clippy::needless_range_loop)] // index-style linear algebra reads better here
 
 use wheelset_bogie::model::fundamental::closed_form;

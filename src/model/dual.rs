@@ -54,7 +54,13 @@ impl Scalar for f64 {
         self
     }
     fn sin_cos(self) -> (f64, f64) {
-        f64::sin_cos(self)
+        libm::sincos(self)
+    }
+    fn cos(self) -> f64 {
+        libm::cos(self)
+    }
+    fn sin(self) -> f64 {
+        libm::sin(self)
     }
     fn sqrt(self) -> f64 {
         f64::sqrt(self)
@@ -68,7 +74,7 @@ impl Scalar for f64 {
         (self * self + other * other).sqrt()
     }
     fn atan2(self, x: f64) -> f64 {
-        f64::atan2(self, x)
+        libm::atan2(self, x)
     }
 }
 
@@ -152,7 +158,7 @@ impl Scalar for Dual {
         self.re
     }
     fn sin_cos(self) -> (Dual, Dual) {
-        let (s, c) = self.re.sin_cos();
+        let (s, c) = libm::sincos(self.re);
         (Dual::new(s, c * self.du), Dual::new(c, -s * self.du))
     }
     fn sqrt(self) -> Dual {
@@ -169,7 +175,7 @@ impl Scalar for Dual {
         }
     }
     fn hypot(self, o: Dual) -> Dual {
-        let h = self.re.hypot(o.re);
+        let h = libm::hypot(self.re, o.re);
         let du = if h > 0.0 {
             (self.re * self.du + o.re * o.du) / h
         } else {
@@ -184,7 +190,7 @@ impl Scalar for Dual {
         } else {
             0.0
         };
-        Dual::new(self.re.atan2(x.re), du)
+        Dual::new(libm::atan2(self.re, x.re), du)
     }
 }
 

@@ -218,6 +218,9 @@ impl ExactSolver {
     }
 }
 
+// Reference formulas in tests may use std's maths: only the models' own code must be
+// bit-identical across platforms (see clippy.toml).
+#[allow(clippy::disallowed_methods)]
 #[cfg(test)]
 mod tests {
     use super::*;

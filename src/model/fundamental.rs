@@ -143,23 +143,23 @@ pub fn propagate(p: &Params, d: &Derived, torque: f64, v0: f64, h: f64) -> Optio
     }
     if torque == 0.0 {
         let q = p.c * v0 * h / m;
-        return Some((v0 / (1.0 + q), m / p.c * q.ln_1p()));
+        return Some((v0 / (1.0 + q), m / p.c * libm::log1p(q)));
     }
     let vt = (torque / (p.c * p.r)).sqrt();
     let tau = m / (p.c * vt);
     let (w0, u) = (v0 / vt, h / tau);
-    let tu = u.tanh();
-    let sh = (0.5 * u).sinh();
+    let tu = libm::tanh(u);
+    let sh = libm::sinh(0.5 * u);
     Some((
         vt * (w0 + tu) / (1.0 + w0 * tu),
-        vt * tau * (2.0 * sh * sh + w0 * u.sinh()).ln_1p(),
+        vt * tau * libm::log1p(2.0 * sh * sh + w0 * libm::sinh(u)),
     ))
 }
 
 /// ln cosh(z) without overflow for large |z|.
 fn ln_cosh(z: f64) -> f64 {
     let a = z.abs();
-    a + (-2.0 * a).exp().ln_1p() - std::f64::consts::LN_2
+    a + libm::log1p(libm::exp(-2.0 * a)) - std::f64::consts::LN_2
 }
 
 /// Closed-form fundamental motion at constant torque: (v(t), s_f(t)) from v(0) = `v0`,
@@ -186,21 +186,21 @@ pub fn closed_form(p: &Params, d: &Derived, torque: f64, v0: f64, t: f64) -> Opt
     }
     if torque == 0.0 {
         let q = 1.0 + p.c * v0 * t / m;
-        return Some((v0 / q, m / p.c * q.ln()));
+        return Some((v0 / q, m / p.c * libm::log(q)));
     }
     let vt = (torque / (p.c * p.r)).sqrt();
     let tau = m / (p.c * vt);
     let ratio = v0 / vt;
     if ratio < 1.0 {
-        let b = ratio.atanh();
+        let b = libm::atanh(ratio);
         let z = t / tau + b;
-        Some((vt * z.tanh(), vt * tau * (ln_cosh(z) - ln_cosh(b))))
+        Some((vt * libm::tanh(z), vt * tau * (ln_cosh(z) - ln_cosh(b))))
     } else if ratio > 1.0 {
-        let b = (1.0 / ratio).atanh(); // acoth(ratio)
+        let b = libm::atanh(1.0 / ratio); // acoth(ratio)
         let z = t / tau + b;
         // ln sinh z − ln sinh b = (z − b) + ln((1 − e^{−2z})/(1 − e^{−2b})).
-        let ds = (z - b) + (-(-2.0 * z).exp()).ln_1p() - (-(-2.0 * b).exp()).ln_1p();
-        Some((vt / z.tanh(), vt * tau * ds))
+        let ds = (z - b) + libm::log1p(-libm::exp(-2.0 * z)) - libm::log1p(-libm::exp(-2.0 * b));
+        Some((vt / libm::tanh(z), vt * tau * ds))
     } else {
         Some((vt, vt * t))
     }

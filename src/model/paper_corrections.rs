@@ -18,6 +18,10 @@
 //! feeds (17)) have no printed alternative that could run; (17) itself is pinned by
 //! the constant-speed comparison with the exact model.
 
+// Reference formulas in tests may use std's maths: only the models' own code must be
+// bit-identical across platforms (see clippy.toml).
+#![allow(clippy::disallowed_methods)]
+
 use super::exact::ExactSolver;
 use super::params::{Initial, Params};
 

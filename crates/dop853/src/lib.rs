@@ -218,7 +218,7 @@ impl Dop853 {
         let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
             (h0 * 1e-3).max(1e-6)
         } else {
-            (0.01 / d1.max(d2)).powf(1.0 / 8.0)
+            libm::pow(0.01 / d1.max(d2), 1.0 / 8.0)
         };
         (100.0 * h0).min(h1)
     }
@@ -316,8 +316,8 @@ impl Dop853 {
                 err3[i] = h * e3;
             }
             let w = weights(tol, y, &y_new);
-            let e5 = rms(&err5, &w).powi(2);
-            let e3 = rms(&err3, &w).powi(2);
+            let (r5, r3) = (rms(&err5, &w), rms(&err3, &w));
+            let (e5, e3) = (r5 * r5, r3 * r3);
             let err = if e5 == 0.0 && e3 == 0.0 {
                 0.0
             } else {
@@ -329,7 +329,7 @@ impl Dop853 {
                 let factor = if err == 0.0 {
                     MAX_FACTOR
                 } else {
-                    (SAFETY * err.powf(ERROR_EXPONENT)).min(MAX_FACTOR)
+                    (SAFETY * libm::pow(err, ERROR_EXPONENT)).min(MAX_FACTOR)
                 };
                 let h_next = h * factor;
                 *t = if clipped { t_end } else { *t + h };
@@ -347,7 +347,7 @@ impl Dop853 {
                 steps += 1;
             } else {
                 let factor = if finite {
-                    (SAFETY * err.powf(ERROR_EXPONENT)).max(MIN_FACTOR)
+                    (SAFETY * libm::pow(err, ERROR_EXPONENT)).max(MIN_FACTOR)
                 } else {
                     MIN_FACTOR
                 };
@@ -393,8 +393,12 @@ mod tests {
                 .unwrap();
             assert_eq!(t, t_end);
         }
-        assert!((y[0] - 10f64.cos()).abs() < 1e-8, "{}", y[0] - 10f64.cos());
-        assert!((y[1] + 10f64.sin()).abs() < 1e-8);
+        assert!(
+            (y[0] - libm::cos(10.0)).abs() < 1e-8,
+            "{}",
+            y[0] - libm::cos(10.0)
+        );
+        assert!((y[1] + libm::sin(10.0)).abs() < 1e-8);
     }
 
     /// With a fixed step (the controller disabled by a huge tolerance and the step
@@ -412,10 +416,10 @@ mod tests {
                 ig.integrate(&Harmonic, &mut t, &mut y, (i + 1) as f64 * h, &tol(1e3))
                     .unwrap();
             }
-            (y[0] - 2f64.cos()).abs()
+            (y[0] - libm::cos(2.0)).abs()
         };
         let (e1, e2) = (error_with(8), error_with(16));
-        let order = (e1 / e2).log2();
+        let order = libm::log2(e1 / e2);
         assert!(
             (7.5..8.6).contains(&order),
             "observed order {order} ({e1:e}, {e2:e})"

@@ -200,6 +200,9 @@ impl Drive {
     }
 }
 
+// Reference formulas in tests may use std's maths: only the models' own code must be
+// bit-identical across platforms (see clippy.toml).
+#[allow(clippy::disallowed_methods)]
 #[cfg(test)]
 mod tests {
     use super::*;

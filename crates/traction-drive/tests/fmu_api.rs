@@ -1,6 +1,10 @@
 //! TractionDrive through its C ABI, as an importer sees it: the repository's generic
 //! conformance checks (fmi-testkit), then the drive's own physics and derivatives.
 
+// Reference formulas in tests may use std's maths: only the models' own code must be
+// bit-identical across platforms (see clippy.toml).
+#![allow(clippy::disallowed_methods)]
+
 use fmi_testkit::checks::{self, Subject};
 use fmi_testkit::{Fmu, OK};
 use traction_drive::fmu::variables::{vr, GUID};
