@@ -21,6 +21,10 @@ use std::process::{Command, ExitCode};
 
 use fmi_codegen::guid;
 
+mod crosscheck;
+mod platforms;
+use platforms::Platform;
+
 const MODEL: &str = "WheelsetBogie";
 
 /// One FMU of the repository: what building and packaging it needs.
@@ -29,8 +33,8 @@ struct FmuModel {
     id: &'static str,
     /// Cargo package.
     package: &'static str,
-    /// The cdylib's file name under target/release.
-    lib: &'static str,
+    /// The crate's library name (`lib<name>.a` is its staticlib).
+    crate_name: &'static str,
     /// The crate's directory (relative to the root), holding `modelDescription.xml.in`,
     /// `docs/index.html` (with the pictures it shows) and the `Cargo.toml` with its version.
     dir: &'static str,
@@ -42,19 +46,19 @@ const MODELS: &[FmuModel] = &[
     FmuModel {
         id: "TractionDrive",
         package: "traction-drive",
-        lib: "libtraction_drive.so",
+        crate_name: "traction_drive",
         dir: "crates/traction-drive",
     },
     FmuModel {
         id: "TractionControl",
         package: "traction-control",
-        lib: "libtraction_control.so",
+        crate_name: "traction_control",
         dir: "crates/traction-control",
     },
     FmuModel {
         id: MODEL,
         package: "wheelset-bogie",
-        lib: "libwheelset_bogie.so",
+        crate_name: "wheelset_bogie",
         dir: "",
     },
 ];
@@ -69,8 +73,12 @@ fn main() -> ExitCode {
         Some("bench") => bench(),
         Some("coupled") => coupled(&args[1..]),
         Some("test") => test(),
-        Some("prereqs") => prerequisites(),
-        _ => Err("usage: cargo xtask <fmu|demo|coupled|bench|test|prereqs>\n  fmu    build and package target/fmu/{TractionDrive,TractionControl,WheelsetBogie}.fmu\n  demo   build, simulate, write the report results/index.html (plots, CSV) and print a summary\n  coupled  the coupled system (wheelset + drive + controller): run-up scenario and convergence table\n  bench  time the FMU through the C ABI, scipy and fmpy; print one table\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang and the Python environment only".into()),
+        Some("prereqs") => match args.get(1).map(String::as_str) {
+            None => prerequisites(),
+            Some("--win64") => ensure_win64(),
+            Some(other) => Err(format!("prereqs: unknown option {other} (only --win64)")),
+        },
+        _ => Err("usage: cargo xtask <fmu|demo|coupled|bench|test|prereqs>\n  fmu    build and package target/fmu/{TractionDrive,TractionControl,WheelsetBogie}.fmu\n  demo   build, simulate, write the report results/index.html (plots, CSV) and print a summary\n  coupled  the coupled system (wheelset + drive + controller): run-up scenario and convergence table\n  bench  time the FMU through the C ABI, scipy and fmpy; print one table\n  test   install what is missing, run all Rust and Python tests\n  prereqs  install libclang, the Python environment and the win64 cross toolchain with Wine\n  prereqs --win64  install the win64 cross toolchain and Wine only".into()),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
@@ -227,7 +235,27 @@ fn ensure_venv() -> Result {
 
 fn prerequisites() -> Result {
     ensure_libclang()?;
-    ensure_venv()
+    ensure_venv()?;
+    ensure_win64()
+}
+
+/// On a Linux host: MinGW-w64 (the win64 linker), Wine (to test the DLLs) and Rust's std
+/// for the win64 target (rustup).
+fn ensure_win64() -> Result {
+    if !cfg!(target_os = "linux") {
+        return Ok(());
+    }
+    let have_gcc = Command::new(platforms::MINGW_GCC)
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have_gcc || !platforms::wine64().exists() {
+        apt_install(
+            platforms::WIN64_PACKAGES,
+            "the win64 cross toolchain (MinGW-w64) and Wine",
+        )?;
+    }
+    platforms::install_win64_rust_std()
 }
 
 fn crate_version(dir: &Path) -> Result<String> {
@@ -275,27 +303,43 @@ pub fn model_description(template: &str, version: &str, date: &str) -> String {
         .replace("{{GENERATION_DATE_AND_TIME}}", date)
 }
 
-/// Builds and packages every FMU (WheelsetBogie's path is the one returned).
+/// Builds and packages every FMU for the host's platform only (what the demo and the
+/// coupled study need); WheelsetBogie's path.
 fn fmu() -> Result<PathBuf> {
-    fmus()?.pop().ok_or_else(|| "no FMU packaged".into())
+    let (platforms, _) = platforms::buildable();
+    fmus_for(&platforms[..1])?
+        .pop()
+        .ok_or_else(|| "no FMU packaged".into())
 }
 
-/// Builds the release libraries of all [`MODELS`] in one cargo call, packages each as
-/// `target/fmu/<modelIdentifier>.fmu`; the paths in [`MODELS`] order.
+/// Builds and packages every FMU for every platform this host can build; says in one
+/// line which platform it left out and how to install what it needs.
 fn fmus() -> Result<Vec<PathBuf>> {
-    ensure_libclang()?;
-    let mut build = cargo();
-    build.args(["build", "--release", "--lib"]);
-    for m in MODELS {
-        build.args(["--package", m.package]);
+    let (platforms, left_out) = platforms::buildable();
+    if let Some(line) = &left_out {
+        eprintln!("{line}");
     }
-    run(&mut build)?;
+    fmus_for(&platforms)
+}
+
+/// Builds the binaries of all [`MODELS`] for `platforms`, packages each model as
+/// `target/fmu/<modelIdentifier>.fmu` and the systems of `ssp/`; the FMUs' paths in
+/// [`MODELS`] order.
+fn fmus_for(platforms: &[Platform]) -> Result<Vec<PathBuf>> {
+    ensure_libclang()?;
+    let mut binaries: Vec<Vec<(Platform, PathBuf)>> = MODELS.iter().map(|_| Vec::new()).collect();
+    for p in platforms {
+        for (i, b) in platforms::build(p, MODELS)?.into_iter().enumerate() {
+            binaries[i].push((*p, b));
+        }
+    }
     let out_dir = target_dir().join("fmu");
     std::fs::create_dir_all(&out_dir).map_err(|e| e.to_string())?;
     let date = utc_now();
     let paths = MODELS
         .iter()
-        .map(|m| package_model(m, &out_dir, &date))
+        .zip(&binaries)
+        .map(|(m, b)| package_model(m, b, &out_dir, &date))
         .collect::<Result<Vec<_>>>()?;
     for ssp in package_ssps(&out_dir)? {
         eprintln!("xtask: packaged {}", ssp.display());
@@ -376,10 +420,14 @@ fn ssd_sources(ssd: &str) -> Result<Vec<String>> {
     Ok(sources)
 }
 
-/// Packages one model whose release library is built.
-fn package_model(m: &FmuModel, out_dir: &Path, date: &str) -> Result<PathBuf> {
+/// Packages one model with its built binaries (platform, path).
+fn package_model(
+    m: &FmuModel,
+    binaries: &[(Platform, PathBuf)],
+    out_dir: &Path,
+    date: &str,
+) -> Result<PathBuf> {
     let dir = root().join(m.dir);
-    let lib = target_dir().join("release").join(m.lib);
     let template = std::fs::read_to_string(dir.join("modelDescription.xml.in"))
         .map_err(|e| format!("{}/modelDescription.xml.in: {e}", m.dir))?;
     let version = crate_version(&dir)?;
@@ -390,10 +438,16 @@ fn package_model(m: &FmuModel, out_dir: &Path, date: &str) -> Result<PathBuf> {
         .replace("{{VARIABLES_TABLE}}", &variables_table(&template)?)
         .replace("{{VERSION}}", &version);
     let path = out_dir.join(format!("{}.fmu", m.id));
-    let binary = std::fs::read(&lib).map_err(|e| format!("{}: {e}", lib.display()))?;
+    let binaries = binaries
+        .iter()
+        .map(|(p, b)| {
+            let data = std::fs::read(b).map_err(|e| format!("{}: {e}", b.display()))?;
+            Ok((format!("binaries/{}/{}.{}", p.folder, m.id, p.ext), data))
+        })
+        .collect::<Result<Vec<_>>>()?;
 
     let images = documentation_images(&docs)?;
-    package(&path, m.id, &xml, &binary, &doc, &images)?;
+    package(&path, m.id, &xml, &binaries, &doc, &images)?;
     eprintln!(
         "xtask: packaged {} (GUID {})",
         path.display(),
@@ -402,14 +456,14 @@ fn package_model(m: &FmuModel, out_dir: &Path, date: &str) -> Result<PathBuf> {
     Ok(path)
 }
 
-/// Writes the FMU archive: description, binary, documentation (index.html plus the
+/// Writes the FMU archive: description, binaries (archive path, bytes), documentation (index.html plus the
 /// images it shows, next to it in `documentation/`) and an empty-but-present resources
 /// folder.
 fn package(
     path: &Path,
     id: &str,
     xml: &str,
-    binary: &[u8],
+    binaries: &[(String, Vec<u8>)],
     doc: &str,
     images: &[(String, Vec<u8>)],
 ) -> Result {
@@ -422,7 +476,9 @@ fn package(
         zip.write_all(data).map_err(|e| e.to_string())
     };
     add("modelDescription.xml", xml.as_bytes())?;
-    add(&format!("binaries/linux64/{id}.so"), binary)?;
+    for (name, data) in binaries {
+        add(name, data)?;
+    }
     add("documentation/index.html", doc.as_bytes())?;
     for (name, data) in images {
         add(&format!("documentation/{name}"), data)?;
@@ -497,7 +553,10 @@ fn bench() -> Result {
     let (tsv, reference) = (out.join("fmu.tsv"), out.join("reference_x.f64"));
     run(Command::new(target_dir().join("release").join("bench"))
         .arg("--lib")
-        .arg(target_dir().join("release").join("libwheelset_bogie.so"))
+        .arg(platforms::binary_path(
+            &platforms::LINUX64,
+            MODELS.last().unwrap(),
+        ))
         .arg("--description")
         .arg(root().join("modelDescription.xml.in"))
         .arg("--tsv")
@@ -514,14 +573,50 @@ fn bench() -> Result {
         .arg(&reference))
 }
 
+/// Everything the README's test command promises. The win64 part (exports, the Rust
+/// tests under Wine, the C importer on both platforms) needs `prerequisites`' cross
+/// toolchain, which it installs.
 fn test() -> Result {
     prerequisites()?;
     run(cargo().args(["test", "--workspace", "--all-targets"]))?;
-    let fmu = fmu()?;
+    let (platforms, left_out) = platforms::buildable();
+    if let Some(line) = left_out {
+        return Err(format!("{line} (the tests need it)"));
+    }
+    let fmus = fmus()?;
+    let binaries: Vec<_> = platforms
+        .iter()
+        .flat_map(|p| MODELS.iter().map(|m| (*p, platforms::binary_path(p, m))))
+        .collect();
+    platforms::check_exports(&binaries)?;
+    for (p, b) in &binaries {
+        if *p == platforms::WIN64 {
+            let dlls = platforms::imported_dlls(b)?;
+            let foreign: Vec<_> = dlls
+                .iter()
+                .filter(|d| !platforms::WINDOWS_SYSTEM_DLLS.contains(&d.as_str()))
+                .collect();
+            if !foreign.is_empty() {
+                return Err(format!(
+                    "{} imports DLLs that Windows does not have: {foreign:?}",
+                    b.display()
+                ));
+            }
+            eprintln!(
+                "xtask: {} imports system DLLs only: {}",
+                b.display(),
+                dlls.join(" ")
+            );
+        }
+    }
+    crosscheck::rust_tests_under_wine()?;
+    crosscheck::compare_platforms(&fmus)?;
+    let folders: Vec<&str> = platforms.iter().map(|p| p.folder).collect();
     run(Command::new(python())
         .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
         .arg(root().join("python").join("tests"))
-        .env("WHEELSET_FMU", &fmu))
+        .env("WHEELSET_FMU", fmus.last().unwrap())
+        .env("FMU_PLATFORMS", folders.join(",")))
 }
 
 /// The variables of the description as an HTML table, for the FMU's documentation:
@@ -640,7 +735,8 @@ mod tests {
 
         let images = documentation_images(&docs).unwrap();
         let path = std::env::temp_dir().join(format!("xtask-test-{}.fmu", std::process::id()));
-        package(&path, MODEL, "<xml/>", b"\x7fELF", &index, &images).unwrap();
+        let binary = vec![("binaries/linux64/x.so".to_string(), b"\x7fELF".to_vec())];
+        package(&path, MODEL, "<xml/>", &binary, &index, &images).unwrap();
         let mut zip = zip::ZipArchive::new(std::fs::File::open(&path).unwrap()).unwrap();
         for name in &shown {
             let mut entry = zip
@@ -677,16 +773,10 @@ mod tests {
                 "{}",
                 m.id
             );
-            let lib_name = m
-                .lib
-                .strip_prefix("lib")
-                .unwrap()
-                .strip_suffix(".so")
-                .unwrap();
             assert!(
-                toml.contains(&format!("name = \"{lib_name}\"")),
+                toml.contains(&format!("name = \"{}\"", m.crate_name)),
                 "{}",
-                m.lib
+                m.crate_name
             );
             assert!(crate_version(&dir).is_ok());
             let doc = std::fs::read_to_string(dir.join("docs").join("index.html")).unwrap();
