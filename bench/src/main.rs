@@ -495,6 +495,7 @@ fn bench() -> Result<()> {
     for n in &notes {
         println!("note: {n}");
     }
+    maths_cost();
 
     if let Some(path) = tsv {
         let mut out =
@@ -526,6 +527,75 @@ fn bench() -> Result<()> {
         std::fs::write(&path, out).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(())
+}
+
+/// Calls per function in [`maths_cost`].
+const MATHS_CALLS: usize = 1_000_000;
+
+/// The price of bit-identical results: each transcendental function the models call,
+/// from the pure-Rust `libm` crate (what the FMUs use) against this platform's C library
+/// (std's f64 methods), in ns per call over arguments in the models' ranges.
+fn maths_cost() {
+    use std::hint::black_box;
+    type F = fn(f64) -> f64;
+    let time = |f: &dyn Fn(f64) -> f64, lo: f64, hi: f64| -> f64 {
+        let step = (hi - lo) / MATHS_CALLS as f64;
+        let mut best = f64::INFINITY;
+        for _ in 0..5 {
+            let t0 = Instant::now();
+            let mut acc = 0.0;
+            for i in 0..MATHS_CALLS {
+                acc += f(black_box(lo + i as f64 * step));
+            }
+            black_box(acc);
+            best = best.min(t0.elapsed().as_secs_f64());
+        }
+        best / MATHS_CALLS as f64 * 1e9
+    };
+    let cases: [(&str, F, F, f64, f64); 9] = [
+        ("cos", libm::cos, f64::cos, 0.0, 1e4),
+        (
+            "sin+cos",
+            |x| {
+                let (s, c) = libm::sincos(x);
+                s + c
+            },
+            |x| {
+                let (s, c) = x.sin_cos();
+                s + c
+            },
+            0.0,
+            1e4,
+        ),
+        ("exp", libm::exp, f64::exp, -50.0, 0.0),
+        ("log1p", libm::log1p, f64::ln_1p, 0.0, 10.0),
+        ("tanh", libm::tanh, f64::tanh, 0.0, 20.0),
+        ("sinh", libm::sinh, f64::sinh, 0.0, 20.0),
+        ("atanh", libm::atanh, f64::atanh, 0.0, 0.999),
+        (
+            "atan2(x, 1.5)",
+            |x| libm::atan2(x, 1.5),
+            |x| x.atan2(1.5),
+            -5.0,
+            5.0,
+        ),
+        (
+            "pow(x, 1/8)",
+            |x| libm::pow(x, 0.125),
+            |x| x.powf(0.125),
+            1e-6,
+            1e3,
+        ),
+    ];
+    println!("Transcendental functions: pure-Rust libm (the FMUs) vs this platform's C library, ns per call (best of 5 x {MATHS_CALLS})");
+    println!(
+        "{:<16} {:>8} {:>8} {:>7}",
+        "function", "libm", "C lib", "ratio"
+    );
+    for (name, ours, theirs, lo, hi) in cases {
+        let (a, b) = (time(&ours, lo, hi), time(&theirs, lo, hi));
+        println!("{name:<16} {a:>8.2} {b:>8.2} {:>7.2}", a / b);
+    }
 }
 
 fn main() -> ExitCode {
