@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::platforms::{self, Platform, LINUX64, MINGW_GCC, WIN64};
-use crate::{cargo, root, run, target_dir, Result};
+use crate::{root, run, target_dir, Result};
 
 /// A Wine prefix of the tests' own (under the target directory), quiet, without the
 /// Mono and Gecko installers that a new prefix would otherwise ask for.
@@ -33,23 +33,24 @@ fn stand_in_dll(dir: &Path) -> Result {
 /// of fmi-testkit and the model tests of all three FMUs) built for win64 and run under
 /// Wine. The xtask and the bench are host tools (paths, `dlopen`) and stay on linux64.
 pub fn rust_tests_under_wine() -> Result {
-    let deps = target_dir().join(WIN64.triple).join("debug").join("deps");
-    stand_in_dll(&deps)?;
-    let mut c = cargo();
-    c.args([
-        "test",
-        "--workspace",
-        "--exclude",
-        "xtask",
-        "--exclude",
-        "bench",
-    ])
-    .args(["--tests", "--target", WIN64.triple])
-    .env(
+    let route = platforms::win64_route().ok_or("no win64 toolchain")?;
+    stand_in_dll(&platforms::win64_dir(route).join("debug").join("deps"))?;
+    let mut c = platforms::win64_cargo(
+        route,
+        &[
+            "test",
+            "--workspace",
+            "--exclude",
+            "xtask",
+            "--exclude",
+            "bench",
+            "--tests",
+        ],
+    );
+    c.env(
         "CARGO_TARGET_X86_64_PC_WINDOWS_GNU_RUNNER",
         platforms::wine64(),
     );
-    platforms::cross_env(&mut c);
     wine_env(&mut c);
     run(&mut c)
 }

@@ -255,7 +255,7 @@ fn ensure_win64() -> Result {
             "the win64 cross toolchain (MinGW-w64) and Wine",
         )?;
     }
-    platforms::install_win64_rust_std()
+    platforms::install_win64_rust_std(apt_install)
 }
 
 fn crate_version(dir: &Path) -> Result<String> {

@@ -57,14 +57,102 @@ pub fn wine64() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("wine64"))
 }
 
-/// Whether the cross toolchain for [`WIN64`] is here: MinGW's gcc and Rust's std for the
-/// target (installed by `rustup target add`).
-pub fn win64_available() -> bool {
+/// How this host builds win64's Rust code.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Win64Route {
+    /// The running toolchain has Rust's std for the target (`rustup target add`): the
+    /// supported route.
+    Rustup,
+    /// Where rustup cannot download targets: Debian's `rustc-web` and `cargo-web` with
+    /// `rust-web-src`, the std sources of exactly that compiler, built for the target by
+    /// `-Zbuild-std` (`RUSTC_BOOTSTRAP=1`) in a target directory of their own.
+    DebianBuildStd,
+}
+
+/// Debian's compiler, cargo and std sources for [`Win64Route::DebianBuildStd`].
+const DEBIAN_RUSTC: &str = "/usr/bin/rustc";
+const DEBIAN_CARGO: &str = "/usr/bin/cargo";
+const DEBIAN_RUST_SRC: &str = "/usr/lib/rustlib/src/rust";
+/// Debian packages of [`Win64Route::DebianBuildStd`] (bookworm-security).
+pub const DEBIAN_RUST_PACKAGES: &[&str] = &["rustc-web", "cargo-web", "rust-web-src"];
+
+/// The route to win64 on this host, if any: MinGW's gcc, and Rust's std for the target
+/// or Debian's sources to build it from. `XTASK_WIN64_ROUTE=debian` prefers the latter
+/// (to test it where rustup works).
+pub fn win64_route() -> Option<Win64Route> {
     let gcc = Command::new(MINGW_GCC)
         .arg("--version")
         .output()
         .is_ok_and(|o| o.status.success());
-    gcc && rust_std_installed(WIN64.triple)
+    if !gcc {
+        return None;
+    }
+    let prefer_debian = std::env::var("XTASK_WIN64_ROUTE").is_ok_and(|v| v == "debian");
+    if prefer_debian && debian_build_std_available() {
+        Some(Win64Route::DebianBuildStd)
+    } else if rust_std_installed(WIN64.triple) {
+        Some(Win64Route::Rustup)
+    } else if debian_build_std_available() {
+        Some(Win64Route::DebianBuildStd)
+    } else {
+        None
+    }
+}
+
+/// Whether the cross toolchain for [`WIN64`] is here.
+pub fn win64_available() -> bool {
+    win64_route().is_some()
+}
+
+/// Debian's rustc with the std sources of its own version (a mismatched std source does
+/// not build).
+fn debian_build_std_available() -> bool {
+    let Ok(out) = Command::new(DEBIAN_RUSTC).arg("-V").output() else {
+        return false;
+    };
+    let text = String::from_utf8_lossy(&out.stdout);
+    let Some(version) = text.split_whitespace().nth(1) else {
+        return false;
+    };
+    let src = std::fs::canonicalize(DEBIAN_RUST_SRC).unwrap_or_default();
+    Path::new(DEBIAN_CARGO).exists()
+        && src.join("library").join("std").exists()
+        && src.to_string_lossy().ends_with(&format!("rustc-{version}"))
+}
+
+/// Where win64's artifacts go: the usual `<target>/x86_64-pc-windows-gnu` with rustup;
+/// with Debian's compiler a directory of their own, since neither compiler can use the
+/// other's artifacts.
+pub fn win64_dir(route: Win64Route) -> PathBuf {
+    match route {
+        Win64Route::Rustup => target_dir(),
+        Win64Route::DebianBuildStd => target_dir().join("win64-debian"),
+    }
+    .join(WIN64.triple)
+}
+
+/// `cargo <args> --target x86_64-pc-windows-gnu`, by the route's compiler.
+pub fn win64_cargo(route: Win64Route, args: &[&str]) -> Command {
+    let mut c = match route {
+        Win64Route::Rustup => cargo(),
+        Win64Route::DebianBuildStd => {
+            // rustup's proxies come first on PATH: name Debian's tools explicitly.
+            let mut c = Command::new(DEBIAN_CARGO);
+            c.current_dir(crate::root())
+                .env("RUSTC", DEBIAN_RUSTC)
+                .env("RUSTDOC", "/usr/bin/rustdoc")
+                .env("RUSTC_BOOTSTRAP", "1")
+                .env("CARGO_TARGET_DIR", target_dir().join("win64-debian"))
+                .env_remove("RUSTUP_TOOLCHAIN");
+            c
+        }
+    };
+    c.args(args).args(["--target", WIN64.triple]);
+    if route == Win64Route::DebianBuildStd {
+        c.arg("-Zbuild-std=std,panic_unwind");
+    }
+    cross_env(&mut c);
+    c
 }
 
 fn rust_std_installed(triple: &str) -> bool {
@@ -90,17 +178,22 @@ fn rustc() -> String {
     std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into())
 }
 
-/// Installs Rust's std for [`WIN64`] with rustup; the caller installs the Debian packages.
-pub fn install_win64_rust_std() -> Result {
-    if rust_std_installed(WIN64.triple) {
+/// Installs Rust's std for [`WIN64`] with rustup, or where that fails Debian's
+/// compiler and std sources (`install` runs apt-get).
+pub fn install_win64_rust_std(install: impl Fn(&[&str], &str) -> Result) -> Result {
+    if rust_std_installed(WIN64.triple) || debian_build_std_available() {
         return Ok(());
     }
-    run(Command::new("rustup").args(["target", "add", WIN64.triple])).map_err(|e| {
-        format!(
-            "{e}; Rust's std for {} is needed to build win64",
-            WIN64.triple
-        )
-    })
+    match run(Command::new("rustup").args(["target", "add", WIN64.triple])) {
+        Ok(()) => Ok(()),
+        Err(e) => {
+            eprintln!("xtask: {e}; building std for win64 from Debian's sources instead");
+            install(
+                DEBIAN_RUST_PACKAGES,
+                "Debian's Rust compiler and std sources (win64 by -Zbuild-std)",
+            )
+        }
+    }
 }
 
 /// The platforms this host builds: its own, and on Linux win64 when the cross toolchain
@@ -118,7 +211,7 @@ pub fn buildable() -> (Vec<Platform>, Option<String>) {
         (
             vec![LINUX64],
             Some(format!(
-                "xtask: left out win64 (no {MINGW_GCC} or no Rust std for {}); install it with `cargo xtask prereqs --win64`",
+                "xtask: left out win64 (no {MINGW_GCC}, or no Rust std for {}); install it with `cargo xtask prereqs --win64`",
                 WIN64.triple
             )),
         )
@@ -206,19 +299,17 @@ pub fn build(p: &Platform, models: &[FmuModel]) -> Result<Vec<PathBuf>> {
     };
     let mut paths = Vec::new();
     for m in models {
-        let mut c = cargo();
-        c.args(["rustc", "--release", "--lib", "--package", m.package]);
-        if *p == WIN64 {
-            c.args(["--target", p.triple]);
-            cross_env(&mut c);
-        }
+        let args = ["rustc", "--release", "--lib", "--package", m.package];
+        let (mut c, release) = if *p == WIN64 {
+            let route = win64_route().ok_or("no win64 toolchain")?;
+            (win64_cargo(route, &args), win64_dir(route).join("release"))
+        } else {
+            let mut c = cargo();
+            c.args(args);
+            (c, target_dir().join("release"))
+        };
         c.args(["--crate-type", "staticlib"]);
         run(&mut c)?;
-        let release = if *p == WIN64 {
-            target_dir().join(p.triple).join("release")
-        } else {
-            target_dir().join("release")
-        };
         let staticlib = release.join(format!("lib{}.a", m.crate_name));
         let out = binary_path(p, m);
         link(p, &staticlib, &list, &exports, &out)?;
