@@ -73,7 +73,10 @@ fn read_experiment(xml: &str) -> Result<Experiment> {
     use quick_xml::events::Event;
     let mut reader = quick_xml::Reader::from_str(xml);
     let mut e = Experiment::default();
-    let mut items: Vec<(String, i32)> = Vec::new();
+    // Items of every enumeration type (type name, item name, value); `solver` picks its own.
+    let mut items: Vec<(String, String, i32)> = Vec::new();
+    let mut simple_type = String::new();
+    let mut solver_type = String::new();
     let mut current: Option<(String, String, u32)> = None; // name, causality, vr
     let attrs = |b: &quick_xml::events::BytesStart| -> Vec<(String, String)> {
         b.attributes()
@@ -106,7 +109,9 @@ fn read_experiment(xml: &str) -> Result<Experiment> {
                         e.stop = get(&a, "stopTime");
                         e.step = get(&a, "stepSize");
                     }
+                    b"SimpleType" => simple_type = get(&a, "name"),
                     b"Item" => items.push((
+                        simple_type.clone(),
                         get(&a, "name"),
                         get(&a, "value").parse().map_err(|_| "bad Item value")?,
                     )),
@@ -127,6 +132,7 @@ fn read_experiment(xml: &str) -> Result<Experiment> {
                         if let Some((name, _, vr)) = &current {
                             if name == "solver" {
                                 e.solver = Some((*vr, Vec::new()));
+                                solver_type = get(&a, "declaredType");
                             }
                         }
                     }
@@ -139,7 +145,11 @@ fn read_experiment(xml: &str) -> Result<Experiment> {
         }
     }
     if let Some((_, s)) = &mut e.solver {
-        *s = items;
+        *s = items
+            .into_iter()
+            .filter(|(t, _, _)| *t == solver_type)
+            .map(|(_, n, v)| (n, v))
+            .collect();
     }
     if e.id.is_empty() || e.guid.is_empty() || e.step.is_empty() || e.outputs.is_empty() {
         return Err(format!("incomplete model description: {e:?}"));
