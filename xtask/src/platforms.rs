@@ -277,7 +277,8 @@ pub fn binary_path(p: &Platform, m: &FmuModel) -> PathBuf {
 
 /// Builds the binaries of every model for `p`; their paths in `models` order.
 pub fn build(p: &Platform, models: &[FmuModel]) -> Result<Vec<PathBuf>> {
-    if *p != LINUX64 && *p != WIN64 {
+    // Linking with our own export list is written for Linux hosts (cc, MinGW).
+    if !cfg!(target_os = "linux") {
         return build_native_cdylib(p, models);
     }
     let exports = fmi2_functions()?;
