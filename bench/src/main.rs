@@ -22,8 +22,6 @@ use std::time::Instant;
 
 use fmi_sys::fmi2::*;
 
-use fmi_codegen::guid;
-
 /// Tolerances of the sweep.
 const TOLERANCES: [f64; 5] = [1e-6, 1e-8, 1e-9, 1e-10, 1e-12];
 /// Tolerance of the reference run (exact solver).
@@ -44,8 +42,8 @@ const MAX_RUNS: usize = 21;
 type Result<T> = std::result::Result<T, String>;
 
 /// What the bench needs from the model description.
-#[derive(Debug, Default)]
-struct Description {
+#[derive(Debug)]
+struct Experiment {
     guid: String,
     model_identifier: String,
     value_references: HashMap<String, u32>,
@@ -56,7 +54,7 @@ struct Description {
     step: f64,
 }
 
-impl Description {
+impl Experiment {
     fn vr(&self, name: &str) -> Result<u32> {
         self.value_references
             .get(name)
@@ -65,74 +63,31 @@ impl Description {
     }
 }
 
-/// Parses the description (the template or the packaged file); the GUID is computed from
-/// the template's text as `cargo xtask fmu` does.
-fn parse_description(text: &str) -> Result<Description> {
-    use quick_xml::events::Event;
-    let mut reader = quick_xml::Reader::from_str(text);
-    let mut d = Description {
-        guid: guid::guid_of_template(text),
-        ..Description::default()
+/// Reads the description (the template or the packaged file; the template's GUID is
+/// the hash of its text, as `cargo xtask fmu` writes it in).
+fn experiment(text: &str) -> Result<Experiment> {
+    let d = fmi_codegen::Description::parse(text).map_err(|e| e.to_string())?;
+    let x = &d.default_experiment;
+    let e = Experiment {
+        value_references: d
+            .variables
+            .iter()
+            .map(|v| (v.name.clone(), v.value_reference))
+            .collect(),
+        solvers: d
+            .simple_type("Solver")
+            .map(|t| t.items.iter().map(|i| (i.name.clone(), i.value)).collect())
+            .unwrap_or_default(),
+        start: x.start_time.unwrap_or(0.0),
+        stop: x.stop_time.unwrap_or(0.0),
+        step: x.step_size.unwrap_or(0.0),
+        guid: d.guid,
+        model_identifier: d.model_identifier,
     };
-    let mut simple_type = String::new();
-    loop {
-        let event = reader.read_event().map_err(|e| e.to_string())?;
-        let (e, is_start) = match &event {
-            Event::Start(e) => (e, true),
-            Event::Empty(e) => (e, false),
-            Event::End(e) if e.name().as_ref() == b"SimpleType" => {
-                simple_type.clear();
-                continue;
-            }
-            Event::Eof => break,
-            _ => continue,
-        };
-        let attr = |key: &str| -> Option<String> {
-            e.attributes()
-                .flatten()
-                .find(|a| a.key.as_ref() == key.as_bytes())
-                .and_then(|a| a.unescape_value().ok().map(|v| v.into_owned()))
-        };
-        let number = |key: &str| -> Result<f64> {
-            attr(key)
-                .unwrap_or_else(|| "0".into())
-                .parse::<f64>()
-                .map_err(|err| format!("DefaultExperiment {key}: {err}"))
-        };
-        match e.name().as_ref() {
-            b"fmiModelDescription" => {
-                if let Some(g) = attr("guid").filter(|g| !g.contains("{{")) {
-                    d.guid = g; // a packaged description carries its GUID
-                }
-            }
-            b"CoSimulation" => d.model_identifier = attr("modelIdentifier").unwrap_or_default(),
-            b"SimpleType" if is_start => simple_type = attr("name").unwrap_or_default(),
-            b"Item" if simple_type == "Solver" => {
-                let name = attr("name").unwrap_or_default();
-                let value = attr("value")
-                    .and_then(|v| v.parse().ok())
-                    .ok_or_else(|| format!("Solver item {name:?} without a value"))?;
-                d.solvers.push((name, value));
-            }
-            b"ScalarVariable" => {
-                let name = attr("name").unwrap_or_default();
-                let vr = attr("valueReference")
-                    .and_then(|v| v.parse().ok())
-                    .ok_or_else(|| format!("variable {name:?} without a valueReference"))?;
-                d.value_references.insert(name, vr);
-            }
-            b"DefaultExperiment" => {
-                d.start = number("startTime")?;
-                d.stop = number("stopTime")?;
-                d.step = number("stepSize")?;
-            }
-            _ => {}
-        }
-    }
-    if d.solvers.is_empty() || d.step <= 0.0 || d.stop <= d.start {
+    if e.solvers.is_empty() || e.step <= 0.0 || e.stop <= e.start {
         return Err("the description has no Solver items or no usable DefaultExperiment".into());
     }
-    Ok(d)
+    Ok(e)
 }
 
 /// Messages the FMU logged since the last [`take_log`], collected by [`Capture`].
@@ -181,7 +136,7 @@ fn parse_counters(line: &str) -> (Option<u64>, Option<u64>) {
 /// The loaded library and what an importer keeps around for it.
 struct Importer {
     lib: Fmi2Binding,
-    d: Description,
+    d: Experiment,
     callbacks: Box<fmi2CallbackFunctions>,
     name: CString,
     guid: CString,
@@ -208,7 +163,7 @@ fn status(s: fmi2Status, what: &str) -> Result<()> {
 }
 
 impl Importer {
-    fn load(lib: &PathBuf, d: Description) -> Result<Importer> {
+    fn load(lib: &PathBuf, d: Experiment) -> Result<Importer> {
         // SAFETY: loading the FMU's binary runs no initialisers beyond Rust's own.
         let lib = unsafe { Fmi2Binding::new(lib) }
             .map_err(|e| format!("cannot load {}: {e}", lib.display()))?;
@@ -389,7 +344,7 @@ fn bench() -> Result<()> {
     } = parse_args()?;
     let text = std::fs::read_to_string(&description)
         .map_err(|e| format!("{}: {e}", description.display()))?;
-    let d = parse_description(&text)?;
+    let d = experiment(&text)?;
     let importer = Importer::load(&lib, d)?;
     let d = &importer.d;
     if let Some(name) = profile {
@@ -611,6 +566,7 @@ fn main() -> ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use fmi_codegen::guid;
 
     #[test]
     fn counters_from_a_log_line() {
@@ -626,7 +582,7 @@ mod tests {
             "/../modelDescription.xml.in"
         ))
         .unwrap();
-        let d = parse_description(&t).unwrap();
+        let d = experiment(&t).unwrap();
         assert_eq!(d.vr("x").unwrap(), 20);
         assert_eq!(d.solvers[0], ("exact".to_string(), 1));
         assert_eq!((d.start, d.stop, d.step), (0.0, 100.0, 0.005));

@@ -5,6 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use fmi_codegen::{BaseType, Causality};
+
 use crate::platforms::{self, Platform, LINUX64, MINGW_GCC, WIN64};
 use crate::{root, run, target_dir, Result};
 
@@ -70,88 +72,31 @@ struct Experiment {
 }
 
 fn read_experiment(xml: &str) -> Result<Experiment> {
-    use quick_xml::events::Event;
-    let mut reader = quick_xml::Reader::from_str(xml);
-    let mut e = Experiment::default();
-    // Items of every enumeration type (type name, item name, value); `solver` picks its own.
-    let mut items: Vec<(String, String, i32)> = Vec::new();
-    let mut simple_type = String::new();
-    let mut solver_type = String::new();
-    let mut current: Option<(String, String, u32)> = None; // name, causality, vr
-    let attrs = |b: &quick_xml::events::BytesStart| -> Vec<(String, String)> {
-        b.attributes()
-            .flatten()
-            .map(|a| {
-                (
-                    String::from_utf8_lossy(a.key.as_ref()).into_owned(),
-                    a.unescape_value()
-                        .map(|v| v.into_owned())
-                        .unwrap_or_default(),
-                )
-            })
-            .collect()
+    let d = fmi_codegen::Description::parse(xml).map_err(|e| e.to_string())?;
+    // The importer takes the times as text; Rust's shortest form parses back exactly.
+    let time = |t: Option<f64>| t.map(|t| t.to_string()).unwrap_or_default();
+    let x = &d.default_experiment;
+    let e = Experiment {
+        start: time(x.start_time),
+        stop: time(x.stop_time),
+        step: time(x.step_size),
+        outputs: d
+            .variables
+            .iter()
+            .filter(|v| v.causality == Causality::Output && v.base_type == BaseType::Real)
+            .map(|v| (v.value_reference, v.name.clone()))
+            .collect(),
+        solver: d
+            .variable("solver")
+            .filter(|v| v.base_type == BaseType::Enumeration)
+            .map(|v| {
+                let items = d.items(v).iter().map(|i| (i.name.clone(), i.value));
+                (v.value_reference, items.collect())
+            }),
+        id: d.model_identifier,
+        guid: d.guid,
     };
-    let get = |v: &[(String, String)], k: &str| {
-        v.iter()
-            .find(|(n, _)| n == k)
-            .map(|(_, v)| v.clone())
-            .unwrap_or_default()
-    };
-    loop {
-        match reader.read_event().map_err(|err| err.to_string())? {
-            Event::Start(b) | Event::Empty(b) => {
-                let a = attrs(&b);
-                match b.name().as_ref() {
-                    b"fmiModelDescription" => e.guid = get(&a, "guid"),
-                    b"CoSimulation" => e.id = get(&a, "modelIdentifier"),
-                    b"DefaultExperiment" => {
-                        e.start = get(&a, "startTime");
-                        e.stop = get(&a, "stopTime");
-                        e.step = get(&a, "stepSize");
-                    }
-                    b"SimpleType" => simple_type = get(&a, "name"),
-                    b"Item" => items.push((
-                        simple_type.clone(),
-                        get(&a, "name"),
-                        get(&a, "value").parse().map_err(|_| "bad Item value")?,
-                    )),
-                    b"ScalarVariable" => {
-                        let vr = get(&a, "valueReference")
-                            .parse()
-                            .map_err(|_| "bad valueReference")?;
-                        current = Some((get(&a, "name"), get(&a, "causality"), vr));
-                    }
-                    b"Real" => {
-                        if let Some((name, causality, vr)) = &current {
-                            if causality == "output" {
-                                e.outputs.push((*vr, name.clone()));
-                            }
-                        }
-                    }
-                    b"Enumeration" => {
-                        if let Some((name, _, vr)) = &current {
-                            if name == "solver" {
-                                e.solver = Some((*vr, Vec::new()));
-                                solver_type = get(&a, "declaredType");
-                            }
-                        }
-                    }
-                    _ => {}
-                }
-            }
-            Event::End(b) if b.name().as_ref() == b"ScalarVariable" => current = None,
-            Event::Eof => break,
-            _ => {}
-        }
-    }
-    if let Some((_, s)) = &mut e.solver {
-        *s = items
-            .into_iter()
-            .filter(|(t, _, _)| *t == solver_type)
-            .map(|(_, n, v)| (n, v))
-            .collect();
-    }
-    if e.id.is_empty() || e.guid.is_empty() || e.step.is_empty() || e.outputs.is_empty() {
+    if e.step.is_empty() || e.outputs.is_empty() {
         return Err(format!("incomplete model description: {e:?}"));
     }
     Ok(e)

@@ -686,59 +686,29 @@ fn test() -> Result {
 /// The variables of the description as an HTML table, for the FMU's documentation:
 /// generated from the same file as everything else, so it cannot drift.
 fn variables_table(template: &str) -> Result<String> {
-    use quick_xml::events::Event;
-    let mut reader = quick_xml::Reader::from_str(template);
-    let mut rows = String::new();
-    let mut current: Vec<(String, String)> = Vec::new();
-    let attr = |e: &quick_xml::events::BytesStart| -> Vec<(String, String)> {
-        e.attributes()
-            .flatten()
-            .map(|a| {
-                (
-                    String::from_utf8_lossy(a.key.as_ref()).into_owned(),
-                    a.unescape_value()
-                        .map(|v| v.into_owned())
-                        .unwrap_or_default(),
-                )
-            })
-            .collect()
-    };
-    let get = |v: &[(String, String)], k: &str| {
-        v.iter()
-            .find(|(n, _)| n == k)
-            .map(|(_, v)| v.clone())
-            .unwrap_or_default()
-    };
+    let d = fmi_codegen::Description::parse(template).map_err(|e| e.to_string())?;
     let esc = |s: &str| {
         s.replace('&', "&amp;")
             .replace('<', "&lt;")
             .replace('>', "&gt;")
     };
-    loop {
-        match reader.read_event().map_err(|e| e.to_string())? {
-            Event::Start(e) if e.name().as_ref() == b"ScalarVariable" => current = attr(&e),
-            Event::Empty(e) | Event::Start(e)
-                if !current.is_empty()
-                    && matches!(e.name().as_ref(), b"Real" | b"Integer" | b"Enumeration") =>
-            {
-                let t = attr(&e);
-                let ty = String::from_utf8_lossy(e.name().as_ref()).into_owned();
-                rows.push_str(&format!(
-                    "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
-                    esc(&get(&current, "name")),
-                    esc(&get(&current, "causality")),
-                    esc(&ty),
-                    esc(&get(&t, "unit")),
-                    esc(&get(&t, "start")),
-                    esc(&get(&t, "min")),
-                    esc(&get(&t, "max")),
-                    esc(&get(&current, "description")),
-                ));
-                current.clear();
-            }
-            Event::Eof => break,
-            _ => {}
-        }
+    // The numbers as the author wrote them (5e-4, not 0.0005).
+    fn text(n: &Option<fmi_codegen::Number>) -> &str {
+        n.as_ref().map_or("", |n| n.text.as_str())
+    }
+    let mut rows = String::new();
+    for v in &d.variables {
+        rows.push_str(&format!(
+            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            esc(&v.name),
+            esc(v.causality.as_xml()),
+            esc(v.base_type.as_xml()),
+            esc(v.unit.as_deref().unwrap_or_default()),
+            esc(text(&v.start)),
+            esc(text(&v.min)),
+            esc(text(&v.max)),
+            esc(&v.description),
+        ));
     }
     Ok(format!(
         "<table>\n<tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th><th>min</th><th>max</th><th>description</th></tr>\n{rows}</table>"
