@@ -474,13 +474,10 @@ impl<'a> Parser<'a> {
     fn run(mut self) -> Result<Description, Error> {
         loop {
             let from = self.reader.buffer_position() as usize;
-            let event = self.reader.read_event().map_err(|e| {
-                let at = self.reader.error_position() as usize;
-                Error(format!(
-                    "line {}: malformed XML: {e}",
-                    self.line_at(at.min(from))
-                ))
-            })?;
+            let event = self
+                .reader
+                .read_event()
+                .map_err(|e| Error(format!("line {}: malformed XML: {e}", self.line_at(from))))?;
             match event {
                 Event::Start(e) => {
                     let a = self.attrs(&e, from)?;
