@@ -30,7 +30,7 @@ fn main() {
         xs.push((t, s.y[2], s.y[1]));
     }
     let el = start.elapsed();
-    let st = s.stats();
+    let st = s.integrator.stats;
     let (mut xmax, mut xmin) = (f64::MIN, f64::MAX);
     for &(_, x, _) in &xs {
         xmax = xmax.max(x);

@@ -2,14 +2,12 @@
 //! railway wheelset and its bogie frame, excited by the wheelset's gravity point
 //! eccentricity. See ARCHITECTURE.md for the map of the code.
 //!
-//! Three rooms: [`model`] (physics and solvers, no FMI), [`fmi`] (the FMI layer, no
-//! physics, in its own crate), and [`wheelset`] (the generated variable table and the
-//! join between them).
+//! Three rooms: [`model`] (physics and solvers, no FMI), the `fmi-layer` crate (the FMI
+//! layer, no physics, shared with the other FMUs), and [`wheelset`] (the generated
+//! variable table and the join between them).
 
 #![warn(missing_docs)]
 
-/// The FMI layer shared with the repository's other FMUs (the `fmi-layer` crate).
-pub use fmi_layer as fmi;
 pub mod model;
 pub mod wheelset;
 

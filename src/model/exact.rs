@@ -7,7 +7,7 @@
 use super::dual::{Dual, Scalar};
 use super::fundamental::FundamentalMotion;
 use super::params::{Derived, Initial, Params, Torque};
-use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
+use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
 
 /// Scale of the relative displacement for error control [m]: the GPE response is of
 /// order millimetres for every plausible parameter set.
@@ -205,11 +205,6 @@ impl ExactSolver {
     /// The partial derivatives of the outputs by the torque M.
     pub fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
         outputs_at(p, d, Dual::new(torque, 1.0), &held(&self.y)).derivatives()
-    }
-
-    /// Work counters of the exact equations (not of the companion).
-    pub fn stats(&self) -> Stats {
-        self.integrator.stats
     }
 
     /// Fundamental-motion speed [m/s].

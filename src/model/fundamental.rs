@@ -7,7 +7,7 @@
 
 use super::dual::Scalar;
 use super::params::{Derived, Initial, Params, Torque};
-use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
+use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
 
 /// Acceleration a of the fundamental motion at speed `v` and torque `torque` [m/s²].
 pub fn acceleration<S: Scalar>(p: &Params, d: &Derived, torque: S, v: S) -> S {
@@ -106,11 +106,6 @@ impl FundamentalMotion {
     /// Fundamental speed v [m/s].
     pub fn speed(&self) -> f64 {
         self.y[0]
-    }
-
-    /// Work counters.
-    pub fn stats(&self) -> Stats {
-        self.integrator.stats
     }
 }
 

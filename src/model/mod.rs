@@ -8,8 +8,6 @@ pub mod fundamental;
 mod paper_corrections;
 pub mod params;
 pub mod perturbation;
-/// The DOP853 integrator (the `dop853` crate, shared with the other models).
-pub use dop853 as rk;
 pub mod solver;
 pub mod steady;
 

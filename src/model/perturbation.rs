@@ -26,7 +26,7 @@ use super::dual::{Dual, Scalar};
 use super::exact::{contact_force, held, moving, Outputs, X_SCALE};
 use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
-use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
+use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
 use real_display::Short;
 
 /// Number of states of the augmented system.
@@ -294,11 +294,6 @@ impl PerturbationSolver {
         let sr = self.series(p, d);
         let (v, a, _) = sr.common(torque, &self.y);
         (v, a)
-    }
-
-    /// Work counters.
-    pub fn stats(&self) -> Stats {
-        self.integrator.stats
     }
 }
 

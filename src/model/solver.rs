@@ -6,8 +6,8 @@ use super::exact::{ExactSolver, Outputs};
 use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
 use super::perturbation::{self, Expansion, PerturbationSolver};
-use super::rk::{Dop853, IntegrationError, Stats};
 use super::steady::{self, SteadySolver};
+use dop853::{Dop853, IntegrationError};
 
 /// Which solution of the equations of motion to compute.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -121,8 +121,8 @@ impl Solver {
         AllOutputs {
             motion,
             v_fund,
-            x_amplitude: steady::x_amplitude_at(p, d, v_fund),
-            f_amplitude: steady::f_amplitude_at(p, d, v_fund),
+            x_amplitude: steady::x_amplitude(p, d, v_fund),
+            f_amplitude: steady::f_amplitude(p, d, v_fund),
         }
     }
 
@@ -149,8 +149,8 @@ impl Solver {
         AllOutputs {
             motion,
             v_fund: a_fund,
-            x_amplitude: steady::x_amplitude_at(p, d, v).du,
-            f_amplitude: steady::f_amplitude_at(p, d, v).du,
+            x_amplitude: steady::x_amplitude(p, d, v).du,
+            f_amplitude: steady::f_amplitude(p, d, v).du,
         }
     }
 
@@ -175,10 +175,5 @@ impl Solver {
             Solver::Perturbation(s) => &s.integrator,
             Solver::SteadyState(s) => &s.motion.integrator,
         }
-    }
-
-    /// Work counters of the solver's integrator.
-    pub fn stats(&self) -> Stats {
-        self.integrator().stats
     }
 }

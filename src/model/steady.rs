@@ -20,7 +20,7 @@ use super::dual::{Dual, Scalar};
 use super::exact::{contact_force, Outputs};
 use super::fundamental::{acceleration, jerk, FundamentalMotion};
 use super::params::{Derived, Initial, Params, Torque};
-use super::rk::{IntegrationError, Stats};
+use dop853::IntegrationError;
 use real_display::Short;
 
 /// D = √((R²ω² − v²)² + (Rκv)²) and its two terms X = R²ω² − v², Y = Rκv.
@@ -30,69 +30,50 @@ fn denominator<S: Scalar>(r: f64, d: &Derived, v: S) -> (S, S, S) {
     (x.hypot(y), x, y)
 }
 
-fn amplitude_with<S: Scalar>(r: f64, d: &Derived, v: S) -> S {
+// Each formula takes the parameters and their derived quantities (a test may pass a
+// Derived with one correction undone) and is generic over [`Scalar`], so one formula
+// gives values and, on dual numbers, derivatives.
+
+/// Amplitude of the harmonic in formula (17), A(v) = εRv²/√((R²ω² − v²)² + (Rκv)²)
+/// \[m\]. Infinite only for κ = 0 at v = Rω (refused by [`check`]).
+pub fn x_amplitude<S: Scalar>(p: &Params, d: &Derived, v: S) -> S {
+    let r = p.r;
     let (den, _, _) = denominator(r, d, v);
     v * v * (d.epsilon * r) / den
 }
 
-fn phase_with<S: Scalar>(r: f64, d: &Derived, v: S) -> S {
-    let (_, x, y) = denominator(r, d, v);
-    y.atan2(x)
-}
-
-/// Amplitude of the harmonic in formula (17), A(v) = εRv²/√((R²ω² − v²)² + (Rκv)²)
-/// \[m\]. Infinite only for κ = 0 at v = Rω (refused by [`check`]).
-pub fn x_amplitude(p: &Params, v: f64) -> f64 {
-    amplitude_with(p.r, &p.derived(), v)
-}
-
-/// [`x_amplitude`] generic over [`Scalar`], with the derived quantities given.
-pub fn x_amplitude_at<S: Scalar>(p: &Params, d: &Derived, v: S) -> S {
-    amplitude_with(p.r, d, v)
-}
-
 /// Phase lag φ(v) = atan2(Rκv, R²ω² − v²) of the harmonic in (17) \[rad\]: in (0, π)
 /// for v > 0, π/2 at v = Rω.
-pub fn phase(p: &Params, v: f64) -> f64 {
-    phase_with(p.r, &p.derived(), v)
+pub fn phase<S: Scalar>(p: &Params, d: &Derived, v: S) -> S {
+    let (_, x, y) = denominator(p.r, d, v);
+    y.atan2(x)
 }
 
 /// dA/dv \[s\]: with D² = X² + Y², X = R²ω² − v², Y = Rκv,
 /// A' = εR (2v D² − v² (−2vX + R²κ² v)) / D³.
-pub fn x_amplitude_derivative(p: &Params, v: f64) -> f64 {
-    amplitude_derivative_with(p.r, &p.derived(), v)
-}
-
-fn amplitude_derivative_with<S: Scalar>(r: f64, d: &Derived, v: S) -> S {
+pub fn x_amplitude_derivative<S: Scalar>(p: &Params, d: &Derived, v: S) -> S {
+    let r = p.r;
     let (den, x, _) = denominator(r, d, v);
     let dd2 = v * x * -2.0 + v * (r * r * d.kappa * d.kappa); // D·D' = (dD²/dv)/2
     (v * den * den * 2.0 - v * v * dd2) * (d.epsilon * r) / (den * den * den)
 }
 
 /// dφ/dv = Rκ(R²ω² + v²)/D² [s/m].
-pub fn phase_derivative(p: &Params, v: f64) -> f64 {
-    phase_derivative_with(p.r, &p.derived(), v)
-}
-
-fn phase_derivative_with<S: Scalar>(r: f64, d: &Derived, v: S) -> S {
-    let (den, _, _) = denominator(r, d, v);
-    (v * v + r * r * d.omega_sq) * (r * d.kappa) / (den * den)
-}
-
-/// [`f_amplitude`] generic over [`Scalar`], with the derived quantities given.
-pub fn f_amplitude_at<S: Scalar>(p: &Params, d: &Derived, v: S) -> S {
+pub fn phase_derivative<S: Scalar>(p: &Params, d: &Derived, v: S) -> S {
     let r = p.r;
     let (den, _, _) = denominator(r, d, v);
-    let num = (-(v * v) + r * r * d.omega1_sq).hypot(v * (r * d.kappa1));
-    v * v * num * (p.theta * d.epsilon / (r * r * r)) / den
+    (v * v + r * r * d.omega_sq) * (r * d.kappa) / (den * den)
 }
 
 /// Amplitude of the contact-force oscillation that goes with (17) \[N\]:
 /// |F_h| = Θ ε v² √((R²ω1² − v²)² + (Rκ1v)²) / (R³ √((R²ω² − v²)² + (Rκv)²))
 /// (derivation in `docs/physics.md` §8.4; it includes the eccentric force's own share of
 /// x2'').
-pub fn f_amplitude(p: &Params, v: f64) -> f64 {
-    f_amplitude_at(p, &p.derived(), v)
+pub fn f_amplitude<S: Scalar>(p: &Params, d: &Derived, v: S) -> S {
+    let r = p.r;
+    let (den, _, _) = denominator(r, d, v);
+    let num = (-(v * v) + r * r * d.omega1_sq).hypot(v * (r * d.kappa1));
+    v * v * num * (p.theta * d.epsilon / (r * r * r)) / den
 }
 
 /// Speed at which the (17) amplitude peaks, v* = Rω/√(1 − 2ζ²), ζ = κ/(2ω)
@@ -148,10 +129,10 @@ pub fn evaluate<S: Scalar>(
     let xbar_dot = a_dot / d.omega1_sq + v.abs() * a * (2.0 * d.delta / (r * d.omega1_sq));
     let theta = (s + xbar * mu1) / r;
     let theta_dot = (v + xbar_dot * mu1) / r;
-    let amp = amplitude_with(r, d, v);
-    let amp_v = amplitude_derivative_with(r, d, v);
-    let phi = phase_with(r, d, v);
-    let phi_v = phase_derivative_with(r, d, v);
+    let amp = x_amplitude(p, d, v);
+    let amp_v = x_amplitude_derivative(p, d, v);
+    let phi = phase(p, d, v);
+    let phi_v = phase_derivative(p, d, v);
     let (sin_psi, cos_psi) = (theta - phi).sin_cos();
     let x = xbar + amp * cos_psi;
     let x_dot = xbar_dot + amp_v * a * cos_psi - amp * sin_psi * (theta_dot - phi_v * a);
@@ -245,11 +226,6 @@ impl SteadySolver {
             Dual::cst(s),
         )
         .derivatives()
-    }
-
-    /// Work counters.
-    pub fn stats(&self) -> Stats {
-        self.motion.stats()
     }
 }
 
@@ -427,9 +403,9 @@ mod tests {
             // The O(ε²) mean eccentric force drifts the speed slightly (docs/physics.md §7):
             // evaluate the formulas at the measured mean speed.
             let vm = ex.v_mean;
-            let (a_ex, a_17) = (amp(ex.x), x_amplitude(&p, vm));
-            let (p_ex, p_17) = (lag(ex.x), phase(&p, vm));
-            let (f_ex, f_17) = (amp(ex.f), f_amplitude(&p, vm));
+            let (a_ex, a_17) = (amp(ex.x), x_amplitude(&p, &p.derived(), vm));
+            let (p_ex, p_17) = (lag(ex.x), phase(&p, &p.derived(), vm));
+            let (f_ex, f_17) = (amp(ex.f), f_amplitude(&p, &p.derived(), vm));
             let st = steady_harmonics(&p, vm);
             let errs = [
                 (a_ex - a_17).abs() / a_17,
@@ -467,8 +443,8 @@ mod tests {
 
         let v_pk = peak_speed(&p).unwrap();
         let v_pk_printed = peak_speed_with(p.r, &printed).unwrap();
-        let a_corr = amplitude_with(p.r, &d, v_pk);
-        let a_printed = amplitude_with(p.r, &printed, v_pk_printed);
+        let a_corr = x_amplitude(&p, &d, v_pk);
+        let a_printed = x_amplitude(&p, &printed, v_pk_printed);
         let ex = exact_harmonics(&p, v_pk);
         let a_ex = amp(ex.x);
 
@@ -560,33 +536,42 @@ mod tests {
     fn formula_properties() {
         let p = Params::default();
         let d = p.derived();
-        assert!((phase(&p, d.v_res) - std::f64::consts::FRAC_PI_2).abs() < 1e-14);
+        assert!((phase(&p, &p.derived(), d.v_res) - std::f64::consts::FRAC_PI_2).abs() < 1e-14);
         let v_pk = peak_speed(&p).unwrap();
         assert!((v_pk - 19.75).abs() < 0.01, "{v_pk}");
-        assert!((x_amplitude(&p, v_pk) - 2.62e-3).abs() < 0.01e-3);
+        assert!((x_amplitude(&p, &p.derived(), v_pk) - 2.62e-3).abs() < 0.01e-3);
         for dv in [-1e-3, 1e-3] {
-            assert!(x_amplitude(&p, v_pk + dv) < x_amplitude(&p, v_pk));
+            assert!(x_amplitude(&p, &p.derived(), v_pk + dv) < x_amplitude(&p, &p.derived(), v_pk));
         }
         for v in [3.0, 15.0, 19.7, 25.0, 40.0] {
             let h = 1e-6;
-            let fd_a = (x_amplitude(&p, v + h) - x_amplitude(&p, v - h)) / (2.0 * h);
-            let fd_p = (phase(&p, v + h) - phase(&p, v - h)) / (2.0 * h);
-            assert!((fd_a - x_amplitude_derivative(&p, v)).abs() < 1e-7 * fd_a.abs().max(1e-6));
-            assert!((fd_p - phase_derivative(&p, v)).abs() < 1e-6 * fd_p.abs());
+            let fd_a = (x_amplitude(&p, &p.derived(), v + h)
+                - x_amplitude(&p, &p.derived(), v - h))
+                / (2.0 * h);
+            let fd_p =
+                (phase(&p, &p.derived(), v + h) - phase(&p, &p.derived(), v - h)) / (2.0 * h);
+            assert!(
+                (fd_a - x_amplitude_derivative(&p, &p.derived(), v)).abs()
+                    < 1e-7 * fd_a.abs().max(1e-6)
+            );
+            assert!((fd_p - phase_derivative(&p, &p.derived(), v)).abs() < 1e-6 * fd_p.abs());
         }
         // Far above resonance the ratio of the two polynomials tends to 1, so the
         // force amplitude tends to Θ ε v²/R³ (the wheel oscillates by εR against the
         // rigid rest: x2_h → −μ2 εR − μ1 εR = −εR, X = −εR).
         let v = 1e4;
         let lim = p.theta * d.epsilon * v * v / p.r.powi(3);
-        assert!((f_amplitude(&p, v) / lim - 1.0).abs() < 1e-3);
+        assert!((f_amplitude(&p, &p.derived(), v) / lim - 1.0).abs() < 1e-3);
         // The anti-resonance at Ω = ω1: the force amplitude has a local minimum there.
         let v1 = p.r * d.omega1_sq.sqrt();
-        assert!(f_amplitude(&p, v1) < f_amplitude(&p, 0.9 * v1));
-        assert!(f_amplitude(&p, v1) < f_amplitude(&p, 1.1 * v1));
+        assert!(f_amplitude(&p, &p.derived(), v1) < f_amplitude(&p, &p.derived(), 0.9 * v1));
+        assert!(f_amplitude(&p, &p.derived(), v1) < f_amplitude(&p, &p.derived(), 1.1 * v1));
         // Backwards: same amplitude, opposite phase.
-        assert_eq!(x_amplitude(&p, -12.0), x_amplitude(&p, 12.0));
-        assert!((phase(&p, -12.0) + phase(&p, 12.0)).abs() < 1e-15);
+        assert_eq!(
+            x_amplitude(&p, &p.derived(), -12.0),
+            x_amplitude(&p, &p.derived(), 12.0)
+        );
+        assert!((phase(&p, &p.derived(), -12.0) + phase(&p, &p.derived(), 12.0)).abs() < 1e-15);
         assert!(check(&p).is_ok());
         let p0 = Params { k: 0.0, ..p };
         assert!(check(&p0).unwrap_err().contains("infinite amplitude"));

@@ -608,7 +608,7 @@ fn generate(
         writeln!(w, "            {}: d.f64({:?})?,", v.name, v.name).unwrap();
     }
     for v in &ints {
-        writeln!(w, "            {}: d.i32({:?})?,", v.name, v.name).unwrap();
+        writeln!(w, "            {}: d.i32()?,", v.name).unwrap();
     }
     writeln!(w, "        }})").unwrap();
     writeln!(w, "    }}").unwrap();

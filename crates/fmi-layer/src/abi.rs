@@ -17,13 +17,11 @@ use super::logger::{self, Logger};
 use super::state::{self, Mask};
 use super::vars::BaseType;
 use super::vars::VariableStore as _;
-use super::{CallError, CallResult, Desc, FmuState, Instance, Model, Short, Status};
+use super::{error, CallError, CallResult, Desc, FmuState, Instance, Model, Short, Status};
 
 /// The status code for a [`Status`].
 pub fn status_code(s: Status) -> fmi2Status {
     match s {
-        Status::Ok => fmi2Status_fmi2OK,
-        Status::Warning => fmi2Status_fmi2Warning,
         Status::Discard => fmi2Status_fmi2Discard,
         Status::Error => fmi2Status_fmi2Error,
         Status::Fatal => fmi2Status_fmi2Fatal,
@@ -123,13 +121,6 @@ macro_rules! trace {
     };
 }
 
-fn arg_error(message: String) -> CallError {
-    CallError {
-        status: Status::Error,
-        message,
-    }
-}
-
 /// A slice from a C array, refusing NULL when the length is not zero.
 ///
 /// # Safety
@@ -138,9 +129,7 @@ unsafe fn slice<'a, T>(p: *const T, n: usize, function: &str, name: &str) -> Cal
     if n == 0 {
         Ok(&[])
     } else if p.is_null() {
-        Err(arg_error(format!(
-            "{function}: {name} is NULL but nvr = {n}"
-        )))
+        Err(error(format!("{function}: {name} is NULL but nvr = {n}")))
     } else {
         // SAFETY: checked non-NULL; the caller guarantees n elements.
         Ok(unsafe { std::slice::from_raw_parts(p, n) })
@@ -160,9 +149,7 @@ unsafe fn slice_mut<'a, T>(
     if n == 0 {
         Ok(&mut [])
     } else if p.is_null() {
-        Err(arg_error(format!(
-            "{function}: {name} is NULL but nvr = {n}"
-        )))
+        Err(error(format!("{function}: {name} is NULL but nvr = {n}")))
     } else {
         // SAFETY: checked non-NULL; the caller guarantees n elements.
         Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
@@ -175,7 +162,7 @@ unsafe fn slice_mut<'a, T>(
 /// When non-NULL, `p` must be writable.
 unsafe fn write_out<T>(p: *mut T, v: T, function: &str, name: &str) -> CallResult {
     if p.is_null() {
-        return Err(arg_error(format!("{function}: {name} is NULL")));
+        return Err(error(format!("{function}: {name} is NULL")));
     }
     // SAFETY: checked non-NULL.
     unsafe { p.write(v) };
@@ -319,7 +306,7 @@ pub unsafe fn set_debug_logging<M: Model>(
             let mut names = Vec::with_capacity(n);
             for (i, &p) in cats.iter().enumerate() {
                 if p.is_null() {
-                    return Err(arg_error(format!(
+                    return Err(error(format!(
                         "fmi2SetDebugLogging: categories[{i}] is NULL"
                     )));
                 }
@@ -327,7 +314,7 @@ pub unsafe fn set_debug_logging<M: Model>(
             }
             inst.logger
                 .set_debug_logging(on != 0, &names)
-                .map_err(|m| arg_error(format!("fmi2SetDebugLogging: {m}")))?;
+                .map_err(|m| error(format!("fmi2SetDebugLogging: {m}")))?;
             trace!(
                 inst,
                 "fmi2SetDebugLogging(loggingOn={on}, categories={names:?})"
@@ -550,7 +537,7 @@ pub unsafe fn get_status<M: Model>(
     unsafe {
         call::<M>(c, "fmi2GetStatus", state::GET_STATUS, |_| {
             if value.is_null() {
-                return Err(arg_error("fmi2GetStatus: value is NULL".into()));
+                return Err(error("fmi2GetStatus: value is NULL"));
             }
             Err(discard(format!(
                 "fmi2GetStatus: status kind {kind} is not available: fmi2DoStep never returns fmi2Pending"
@@ -668,7 +655,7 @@ unsafe fn hand_out<M: Model>(
     } else if let Some(old) = inst.own_state(existing) {
         old.assign(st);
     } else {
-        return Err(arg_error(format!(
+        return Err(error(format!(
             "{function}: *FMUstate is neither NULL nor a state of this instance"
         )));
     }
@@ -683,7 +670,7 @@ fn own_state<'a, M: Model>(
     function: &str,
 ) -> CallResult<&'a mut FmuState<M>> {
     inst.own_state(s as *mut FmuState<M>).ok_or_else(|| {
-        arg_error(format!(
+        error(format!(
             "{function}: FMUstate is not a live state of this instance (made by its fmi2GetFMUstate or fmi2DeSerializeFMUstate and not freed)"
         ))
     })
@@ -698,7 +685,7 @@ pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, s: *mut fmi2FMUstate) ->
         call::<M>(c, "fmi2GetFMUstate", state::FMU_STATE, |inst| {
             trace!(inst, "fmi2GetFMUstate()");
             if s.is_null() {
-                return Err(arg_error("fmi2GetFMUstate: FMUstate is NULL".into()));
+                return Err(error("fmi2GetFMUstate: FMUstate is NULL"));
             }
             let snapshot = inst.get_fmu_state();
             hand_out(inst, s, snapshot, "fmi2GetFMUstate")
@@ -733,8 +720,8 @@ pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, s: *mut fmi2FMUstate) -
                 return Ok(());
             }
             if !inst.free_state(*s as *mut FmuState<M>) {
-                return Err(arg_error(
-                    "fmi2FreeFMUstate: *FMUstate is not a live state of this instance".into(),
+                return Err(error(
+                    "fmi2FreeFMUstate: *FMUstate is not a live state of this instance",
                 ));
             }
             *s = ptr::null_mut();
@@ -776,7 +763,7 @@ pub unsafe fn serialize_fmu_state<M: Model>(
         call::<M>(c, F, state::FMU_STATE, |inst| {
             let data = own_state(inst, s, F)?.serialize();
             if size < data.len() {
-                return Err(arg_error(format!(
+                return Err(error(format!(
                     "{F}: size = {size} is too small: the state needs {} bytes (fmi2SerializedFMUstateSize)",
                     data.len()
                 )));
@@ -803,11 +790,10 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
     unsafe {
         call::<M>(c, F, state::FMU_STATE, |inst| {
             if s.is_null() {
-                return Err(arg_error(format!("{F}: FMUstate is NULL")));
+                return Err(error(format!("{F}: FMUstate is NULL")));
             }
             let data = slice(bytes as *const u8, size, F, "serializedState")?;
-            let st =
-                FmuState::<M>::deserialize(data).map_err(|e| arg_error(format!("{F}: {e}")))?;
+            let st = FmuState::<M>::deserialize(data).map_err(|e| error(format!("{F}: {e}")))?;
             hand_out(inst, s, st, F)
         })
     }
@@ -824,8 +810,9 @@ pub unsafe fn unsupported<M: Model>(
     why: &'static str,
 ) -> fmi2Status {
     unsafe {
-        call::<M>(c, function, state::FREE_INSTANCE, |_| {
-            Err(arg_error(format!("{function} is not supported: {why}")))
+        // In any state the answer is the same: the function is not provided.
+        call::<M>(c, function, state::ANY, |_| {
+            Err(error(format!("{function} is not supported: {why}")))
         })
     }
 }

@@ -146,10 +146,6 @@ pub struct CallError {
 /// The FMI status codes this layer returns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Status {
-    /// fmi2OK
-    Ok,
-    /// fmi2Warning
-    Warning,
     /// fmi2Discard
     Discard,
     /// fmi2Error
@@ -158,7 +154,8 @@ pub enum Status {
     Fatal,
 }
 
-fn error(message: impl Into<String>) -> CallError {
+/// An fmi2Error with its message.
+pub(crate) fn error(message: impl Into<String>) -> CallError {
     CallError {
         status: Status::Error,
         message: message.into(),

@@ -142,9 +142,4 @@ impl Logger {
             )
         };
     }
-
-    /// The instance name, as given to fmi2Instantiate.
-    pub fn instance_name(&self) -> &CStr {
-        &self.instance_name
-    }
 }

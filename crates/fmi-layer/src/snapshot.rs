@@ -70,11 +70,6 @@ impl Encoder {
     pub fn f64(&mut self, v: f64) {
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
-    /// Appends an optional real (a presence flag, then the value).
-    pub fn opt_f64(&mut self, v: Option<f64>) {
-        self.u8(v.is_some() as u8);
-        self.f64(v.unwrap_or(0.0));
-    }
     /// Appends a 32-bit integer.
     pub fn i32(&mut self, v: i32) {
         self.buf.extend_from_slice(&v.to_le_bytes());
@@ -224,14 +219,8 @@ impl<'a> Decoder<'a> {
         }
         Ok(out)
     }
-    /// Reads an optional finite real.
-    pub fn opt_f64(&mut self, name: &'static str) -> Result<Option<f64>, DecodeError> {
-        let present = self.bool(name)?;
-        let v = self.f64(name)?;
-        Ok(present.then_some(v))
-    }
     /// Reads a 32-bit integer.
-    pub fn i32(&mut self, _name: &'static str) -> Result<i32, DecodeError> {
+    pub fn i32(&mut self) -> Result<i32, DecodeError> {
         Ok(i32::from_le_bytes(self.take(4)?.try_into().unwrap()))
     }
     /// Reads a byte.
@@ -266,7 +255,7 @@ mod tests {
         let mut e = Encoder::default();
         e.f64(1.5);
         e.i32(-3);
-        e.opt_f64(None);
+        e.bool(true);
         e.finish("{guid}")
     }
 
@@ -275,8 +264,8 @@ mod tests {
         let bytes = sample();
         let mut d = Decoder::open(&bytes, "{guid}").unwrap();
         assert_eq!(d.f64("a").unwrap(), 1.5);
-        assert_eq!(d.i32("b").unwrap(), -3);
-        assert_eq!(d.opt_f64("c").unwrap(), None);
+        assert_eq!(d.i32().unwrap(), -3);
+        assert!(d.bool("c").unwrap());
         d.finish().unwrap();
     }
 

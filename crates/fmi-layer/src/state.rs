@@ -91,8 +91,10 @@ pub const SET_DEBUG_LOGGING: Mask = Mask::of(&[
     Terminated,
     Error,
 ]);
+/// Every state, Fatal included.
+pub const ANY: Mask = Mask::of(&State::ALL);
 /// fmi2FreeInstance works from any state, Fatal included (the standard's "any state").
-pub const FREE_INSTANCE: Mask = Mask::of(&State::ALL);
+pub const FREE_INSTANCE: Mask = ANY;
 /// fmi2SetupExperiment.
 pub const SETUP_EXPERIMENT: Mask = Mask::of(&[Instantiated]);
 /// fmi2EnterInitializationMode.
@@ -146,8 +148,6 @@ pub const DO_STEP: Mask = Mask::of(&[StepComplete]);
 pub const CANCEL_STEP: Mask = Mask::of(&[StepInProgress]);
 /// fmi2GetStatus and its typed variants.
 pub const GET_STATUS: Mask = Mask::of(&[StepComplete, StepInProgress, StepFailed, Terminated]);
-/// Model Exchange functions: this FMU is Co-Simulation only, so no state allows them.
-pub const MODEL_EXCHANGE: Mask = Mask::of(&[]);
 
 #[cfg(test)]
 mod tests {

@@ -35,19 +35,19 @@ pub struct Params {
     /// Anti-windup tracking time [s].
     pub t_t: f64,
     /// Upper torque limit [N m].
-    pub t_max: f64,
+    pub torque_max: f64,
     /// Lower torque limit [N m].
-    pub t_min: f64,
+    pub torque_min: f64,
     /// Torque-rate limit [N m/s].
-    pub rate_max: f64,
+    pub torque_rate_max: f64,
     /// Torque-loop time constant [s].
     pub tau: f64,
 }
 
 /// Index of the integral part in the state.
-pub const Z: usize = 0;
+pub const INTEGRAL: usize = 0;
 /// Index of the torque command in the state.
-pub const T: usize = 1;
+pub const TORQUE: usize = 1;
 
 impl Params {
     /// Refuses values without meaning, one parameter at a time (relations between
@@ -57,7 +57,7 @@ impl Params {
             ("a_ref", self.a_ref, "m/s2"),
             ("T_i", self.t_i, "s"),
             ("T_t", self.t_t, "s"),
-            ("dTdt_max", self.rate_max, "N.m/s"),
+            ("dTdt_max", self.torque_rate_max, "N.m/s"),
             ("tau", self.tau, "s"),
         ] {
             if !(value.is_finite() && value > 0.0) {
@@ -80,19 +80,19 @@ impl Params {
     /// the initial torque `t0` within them.
     pub fn check(&self, t0: f64) -> Result<(), String> {
         // (The layer admits finite values only.)
-        if self.t_min >= self.t_max {
+        if self.torque_min >= self.torque_max {
             return Err(format!(
                 "T_min = {} N.m must be < T_max = {} N.m",
-                Short(self.t_min),
-                Short(self.t_max)
+                Short(self.torque_min),
+                Short(self.torque_max)
             ));
         }
-        if !(self.t_min..=self.t_max).contains(&t0) {
+        if !(self.torque_min..=self.torque_max).contains(&t0) {
             return Err(format!(
                 "T0 = {} N.m must lie within [T_min, T_max] = [{}, {}] N.m",
                 Short(t0),
-                Short(self.t_min),
-                Short(self.t_max)
+                Short(self.torque_min),
+                Short(self.torque_max)
             ));
         }
         Ok(())
@@ -123,15 +123,15 @@ impl Params {
     /// (T_dem, T_sat) for the integral part `z` and the speed error `e`.
     pub fn demand(&self, z: f64, e: f64) -> (f64, f64) {
         let dem = self.k_p * e + z;
-        (dem, dem.clamp(self.t_min, self.t_max))
+        (dem, dem.clamp(self.torque_min, self.torque_max))
     }
 
     /// The rates (z', T') at state `y` with the speed error `e`.
     pub fn rates(&self, y: &[f64; 2], e: f64) -> [f64; 2] {
-        let (dem, sat) = self.demand(y[Z], e);
+        let (dem, sat) = self.demand(y[INTEGRAL], e);
         [
             self.k_p / self.t_i * e + (sat - dem) / self.t_t,
-            ((sat - y[T]) / self.tau).clamp(-self.rate_max, self.rate_max),
+            ((sat - y[TORQUE]) / self.tau).clamp(-self.torque_rate_max, self.torque_rate_max),
         ]
     }
 }
@@ -219,9 +219,9 @@ mod tests {
         k_p: 870.0,
         t_i: 4.0,
         t_t: 2.0,
-        t_max: 800.0,
-        t_min: -800.0,
-        rate_max: 870.0,
+        torque_max: 800.0,
+        torque_min: -800.0,
+        torque_rate_max: 870.0,
         tau: 0.05,
     };
 
@@ -293,8 +293,8 @@ mod tests {
         let mut worst = 0.0f64;
         for (t, y) in run(&HELD, [0.0, 0.0], 10.0 - e, 3.0, 0.01) {
             let want = a + b * (t - P.tau) + (b * P.tau - a) * (-t / P.tau).exp();
-            worst = worst.max((y[T] - want).abs());
-            assert!((y[Z] - b * t).abs() < 1e-9);
+            worst = worst.max((y[TORQUE] - want).abs());
+            assert!((y[INTEGRAL] - b * t).abs() < 1e-9);
         }
         assert!(worst < 1e-8, "worst {worst:e} N m");
     }
@@ -306,11 +306,15 @@ mod tests {
         for &(t, y) in &out {
             // Until (T_max − T)/tau falls below the limit, at T = T_max − tau·dTdt_max.
             if t < 0.85 {
-                assert!((y[T] - P.rate_max * t).abs() < 1e-9, "t = {t}: {}", y[T]);
+                assert!(
+                    (y[TORQUE] - P.torque_rate_max * t).abs() < 1e-9,
+                    "t = {t}: {}",
+                    y[TORQUE]
+                );
             }
         }
-        let end = out.last().unwrap().1[T];
-        assert!((end - P.t_max).abs() < 1e-6, "{end}");
+        let end = out.last().unwrap().1[TORQUE];
+        assert!((end - P.torque_max).abs() < 1e-6, "{end}");
     }
 
     /// Saturated with a constant error e: the back-calculation holds the integral part to
@@ -321,16 +325,16 @@ mod tests {
     fn anti_windup_bounds_the_integral_and_recovers_quickly() {
         let e = 10.0;
         let ki = P.k_p / P.t_i;
-        let z_star = P.t_max - P.k_p * e + P.t_t * ki * e;
+        let z_star = P.torque_max - P.k_p * e + P.t_t * ki * e;
         let out = run(&HELD, [0.0, 0.0], 10.0 - e, 100.0, 0.1);
         let mut worst = 0.0f64;
         for &(t, y) in &out {
             let want = z_star + (0.0 - z_star) * (-t / P.t_t).exp();
-            worst = worst.max((y[Z] - want).abs());
+            worst = worst.max((y[INTEGRAL] - want).abs());
         }
         assert!(worst < 1e-6, "worst {worst:e}");
         let y_end = out.last().unwrap().1;
-        assert!((y_end[T] - P.t_max).abs() < 1e-9);
+        assert!((y_end[TORQUE] - P.torque_max).abs() < 1e-9);
         // Without anti-windup z would have reached K_i e · 100 s = 217 500 N m.
         // The speed now 1 m/s above the setpoint: the demand drops to the lower limit at
         // once, T falls at the rate limit and crosses zero after T_max/dTdt_max = 0.92 s.
@@ -345,9 +349,9 @@ mod tests {
             t0: 0.0,
         };
         c.advance(&HELD, v, 1e-11, &mut t, 0.9).unwrap();
-        assert!(c.y[T] > 0.0);
+        assert!(c.y[TORQUE] > 0.0);
         c.advance(&HELD, v, 1e-11, &mut t, 0.95).unwrap();
-        assert!(c.y[T] < 0.0, "{}", c.y[T]);
+        assert!(c.y[TORQUE] < 0.0, "{}", c.y[TORQUE]);
     }
 
     /// The defaults close a stable speed loop around one wheelset's share of the car
@@ -363,7 +367,7 @@ mod tests {
         let (mut err_at_60, mut v_max) = (f64::NAN, 0.0f64);
         for k in 1..=12_000 {
             let t_end = k as f64 * h;
-            let torque0 = c.y[T];
+            let torque0 = c.y[TORQUE];
             // The measured speed extrapolated with the plant's acceleration (an input
             // derivative): held instead, it lags by a_ref·h/2 = 1.5 mm/s on the ramp.
             let v_meas = Ramp {
@@ -373,7 +377,7 @@ mod tests {
             };
             c.advance(&P, v_meas, 1e-9, &mut t, t_end).unwrap();
             // The plant by the trapezoidal rule on the torque (smooth at this step).
-            v += gain * 0.5 * (torque0 + c.y[T]) * h;
+            v += gain * 0.5 * (torque0 + c.y[TORQUE]) * h;
             if k == 6_000 {
                 err_at_60 = P.setpoint(t) - v;
             }
@@ -395,13 +399,21 @@ mod tests {
             Params { a_ref: 0.0, ..P },
             Params { t_i: 0.0, ..P },
             Params { t_t: -1.0, ..P },
-            Params { rate_max: 0.0, ..P },
+            Params {
+                torque_rate_max: 0.0,
+                ..P
+            },
             Params { tau: 0.0, ..P },
             Params { k_p: -1.0, ..P },
         ] {
             assert!(bad.validate().unwrap_err().contains("is not allowed"));
         }
-        assert!(Params { t_min: 900.0, ..P }.check(0.0).is_err());
+        assert!(Params {
+            torque_min: 900.0,
+            ..P
+        }
+        .check(0.0)
+        .is_err());
         assert!(P.check(801.0).unwrap_err().contains("T0"));
     }
 }

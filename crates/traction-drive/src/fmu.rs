@@ -3,7 +3,7 @@
 
 use std::fmt;
 
-use dop853::{Dop853, Stats};
+use dop853::Dop853;
 use fmi_layer::snapshot::{DecodeError, Decoder, Encoder};
 use fmi_layer::vars::VariableStore;
 use fmi_layer::{By, Model, Run, StepFailure};
@@ -72,16 +72,6 @@ impl TractionDrive {
         self.v.M = o.m;
         self.v.motor_speed = o.motor_speed;
         self.v.shaft_torque = o.shaft_torque;
-    }
-
-    /// The drive's state (motor speed, twist), for tests.
-    pub fn state(&self) -> [f64; 2] {
-        self.drive.y
-    }
-
-    /// Integrator work counters so far.
-    pub fn stats(&self) -> Stats {
-        self.drive.integrator.stats
     }
 }
 
