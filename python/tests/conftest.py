@@ -1,30 +1,24 @@
-"""Shared pytest fixtures for the WheelsetBogie FMU tests.
+"""Shared pytest fixtures for the FMU tests.
 
-The FMU under test is ``$WHEELSET_FMU`` if set, else the one that ``cargo xtask fmu``
-builds: ``$CARGO_TARGET_DIR/fmu/WheelsetBogie.fmu`` or ``<repo>/target/fmu/WheelsetBogie.fmu``.
-A missing FMU is an error, not a skip.
+The FMU under test is :func:`wheelsetbogie.paths.default_fmu_path` (``$WHEELSET_FMU``,
+which ``cargo xtask test`` sets, or the one ``cargo xtask fmu`` builds); the partner
+FMUs and the SSP lie beside it. A missing FMU is an error, not a skip.
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
-from fmpy import extract, read_model_description
-
-PYTHON_DIR = Path(__file__).resolve().parent.parent
-if str(PYTHON_DIR) not in sys.path:
-    sys.path.insert(0, str(PYTHON_DIR))  # makes python/demo.py importable as `demo`
-
-import demo  # noqa: E402
-import fmu_helpers  # noqa: E402
+from wheelsetbogie import paths
+from wheelsetbogie.fmu import ExtractedFmu, description
 
 
 @pytest.fixture(scope="session")
 def fmu_path() -> Path:
     """Absolute path of the FMU under test; fails clearly if it has not been built."""
-    path = demo.default_fmu_path()
+    path = paths.default_fmu_path()
     if not path.is_file():
         pytest.fail(
             f"WheelsetBogie FMU not found at {path}. Build it first with `cargo xtask fmu` "
@@ -36,20 +30,32 @@ def fmu_path() -> Path:
 
 
 @pytest.fixture(scope="session")
-def model_description(fmu_path):
+def model_description(fmu_path: Path) -> Any:
     """The FMU's parsed modelDescription.xml (fmpy ModelDescription)."""
-    return read_model_description(str(fmu_path))
+    return description(fmu_path)
 
 
 @pytest.fixture(scope="session")
-def fmu_dir(fmu_path, tmp_path_factory) -> Path:
-    """The FMU extracted once per session into a temporary directory."""
-    target = tmp_path_factory.mktemp("fmu")
-    extract(str(fmu_path), unzipdir=str(target))
-    return target
+def fmu(fmu_path: Path, tmp_path_factory: pytest.TempPathFactory) -> ExtractedFmu:
+    """The FMU extracted once per session: makes and drives its FMU2Slave instances."""
+    return ExtractedFmu.extract(fmu_path, tmp_path_factory.mktemp("fmu"))
 
 
 @pytest.fixture(scope="session")
-def fmu(fmu_dir, model_description) -> fmu_helpers.FmuUnderTest:
-    """Factory for FMU2Slave instances of the extracted FMU, with name -> value reference maps."""
-    return fmu_helpers.FmuUnderTest(fmu_dir, model_description)
+def fmu_dir(fmu: ExtractedFmu) -> Path:
+    """The directory of the extracted FMU."""
+    return fmu.unzip_dir
+
+
+@pytest.fixture(scope="session")
+def partner_paths(fmu_path: Path) -> dict[str, Path]:
+    """Model identifier -> path of each partner FMU, packaged beside WheelsetBogie.fmu."""
+    found = {name: paths.component_fmu(fmu_path.parent, name) for name in paths.PARTNERS}
+    missing = [str(p) for p in found.values() if not p.is_file()]
+    if missing:
+        pytest.fail(
+            f"partner FMUs not found: {', '.join(missing)}. `cargo xtask fmu` packages them "
+            "next to WheelsetBogie.fmu.",
+            pytrace=False,
+        )
+    return found

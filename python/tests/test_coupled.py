@@ -2,7 +2,7 @@
 
 * The SSP (``WheelsetDrive.ssp``, packaged by ``cargo xtask fmu`` next to the FMUs):
   valid against the SSP 1.0 schema (fmpy.ssp), and the same connections and parameters
-  as the scripted master ``python/coupled.py``.
+  as the scripted master :mod:`wheelsetbogie.coupled`.
 * The same run-up through the GPE resonance (100 s, H = 1 ms, inputs held) in libcosim
   and ecos, both loading the SSP, and in the scripted fmpy master with the exchange they
   use (``exchange="jacobi"``). The three feed the same FMU binaries the same calls, so
@@ -10,7 +10,7 @@
   integer nanoseconds; 1 ms is exact), ecos to 1e-7 (it adds H to a double time,
   which has drifted by 1e-10 s after 1e5 steps; the resonance passage turns that phase
   difference into ~2e-9 of x).
-* Against the monolithic reference (python/tests/monolithic.py, scipy DOP853 at rtol
+* Against the monolithic reference (:mod:`wheelsetbogie.monolithic`, scipy DOP853 at rtol
   1e-10..1e-12 on the coupled equations as one system): the second-order scheme
   (input derivatives) over the whole run-up, and the orders of the coupling error in H.
 
@@ -22,12 +22,12 @@ from __future__ import annotations
 
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
-
-import coupled
-import monolithic
+from wheelsetbogie import coupled, monolithic, paths
+from wheelsetbogie.masters import run_ecos_ssp, run_libcosim_ssp
 
 H_NS = 1_000_000          # 1 ms, the SSP's baseStepSize
 H = H_NS / 1e9
@@ -43,24 +43,24 @@ STATE_SIGNALS = (("WheelsetBogie", "x"), ("WheelsetBogie", "x_dot"), ("WheelsetB
 
 
 @pytest.fixture(scope="module")
-def coupled_dir(fmu_path) -> Path:
-    d = Path(fmu_path).parent
-    for name in coupled.COMPONENTS:
-        if not (d / f"{name}.fmu").is_file():
+def coupled_dir(fmu_path: Path) -> Path:
+    d = fmu_path.parent
+    for name in paths.COMPONENTS:
+        if not paths.component_fmu(d, name).is_file():
             pytest.fail(f"{name}.fmu not found next to {fmu_path}: build with `cargo xtask fmu`",
                         pytrace=False)
     return d
 
 
 @pytest.fixture(scope="module")
-def ssp_path(coupled_dir) -> Path:
-    p = coupled_dir / "WheelsetDrive.ssp"
+def ssp_path(coupled_dir: Path) -> Path:
+    p = coupled_dir / paths.SSP_NAME
     if not p.is_file():
         pytest.fail(f"{p} not found: `cargo xtask fmu` packages it", pytrace=False)
     return p
 
 
-def test_ssp_is_valid_and_describes_the_scripted_system(ssp_path, coupled_dir):
+def test_ssp_is_valid_and_describes_the_scripted_system(ssp_path: Path, coupled_dir: Path) -> None:
     from fmpy.ssp.ssd import read_ssd
 
     ssd = read_ssd(str(ssp_path), validate=True)  # SSP 1.0 schema
@@ -71,7 +71,7 @@ def test_ssp_is_valid_and_describes_the_scripted_system(ssp_path, coupled_dir):
            for c in ssd.system.connections}
     assert got == set(coupled.CONNECTIONS)
 
-    want = coupled.coupled_parameters()
+    want = coupled.coupled_parameters(coupled_dir)
     for name, comp in components.items():
         assert comp.source == f"resources/{name}.fmu"
         (binding,) = comp.parameterBindings
@@ -86,11 +86,12 @@ def test_ssp_is_valid_and_describes_the_scripted_system(ssp_path, coupled_dir):
             assert z.read(f"resources/{name}.fmu") == (coupled_dir / f"{name}.fmu").read_bytes(), name
 
 
-def test_ssp_parameters_make_a_consistent_start(coupled_dir):
+def test_ssp_parameters_make_a_consistent_start(coupled_dir: Path) -> None:
     """The coupled start: the total rotating inertia is the wheelset FMU's default, the
     motor turns with the wheel (no twist rate), the setpoint starts at the vehicle speed."""
-    p = coupled.coupled_parameters()
+    p = coupled.coupled_parameters(coupled_dir)
     wb, dr, tc = p["WheelsetBogie"], p["TractionDrive"], p["TractionControl"]
+    assert wb["Theta"] == 152.125  # 300 - 3.5 * 6.5^2, the SSD's value
     assert wb["Theta"] + dr["J_m"] * dr["i"] ** 2 == pytest.approx(300.0, rel=1e-15)
     assert dr["w_m0"] == pytest.approx(dr["i"] * wb["v0"] / 0.43, rel=1e-15)
     assert tc["v_start"] == wb["v0"] and tc["T0"] == 0.0 and dr["phi0"] == 0.0
@@ -102,57 +103,24 @@ def test_ssp_parameters_make_a_consistent_start(coupled_dir):
 
 # -- the run-up in three masters ------------------------------------------------------------
 
-def run_libcosim(ssp: Path) -> np.ndarray:
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-    from libcosimpy._internal import get_last_error_message
-
-    log_output_level(CosimLogLevel.ERROR)
-    execution = CosimExecution.from_ssp_file(str(ssp), step_size=H_NS)
-    observer = CosimObserver.create_last_value()
-    assert execution.add_observer(observer), get_last_error_message()
-    index = {s.name.decode(): s.index for s in execution.slave_infos()}
-    assert set(index) == set(coupled.COMPONENTS)
-    refs = {n: {v.name.decode(): v.reference for v in execution.slave_variables(i)}
-            for n, i in index.items()}
-    n = int(round(T_STOP / H)) // DECIMATE
-    out = np.empty((n, len(STATE_SIGNALS)))
-    for k in range(n):
-        assert execution.simulate_until((k + 1) * DECIMATE * H_NS), get_last_error_message()
-        out[k] = [observer.last_real_values(index[c], [refs[c][v]])[0] for c, v in STATE_SIGNALS]
-    # The SSP's parameter set reached the FMUs.
-    theta = observer.last_real_values(index["WheelsetBogie"], [refs["WheelsetBogie"]["Theta"]])[0]
-    assert theta == 152.125
-    return out
-
-
-def run_ecos(ssp: Path) -> tuple[np.ndarray, float]:
-    import test_ecos  # noqa: F401  (preloads libtbb for ecospy)
-    from ecospy import EcosLib, EcosSimulation
-
-    EcosLib.set_log_level("warn")
-    n = int(round(T_STOP / H)) // DECIMATE
-    out = np.empty((n, len(STATE_SIGNALS)))
-    with EcosSimulation(ssp_path=str(ssp), step_size=H) as sim:
-        assert sim.init(parameter_set="coupled"), EcosLib.get_last_error()
-        assert sim.get_real("WheelsetBogie::Theta") == 152.125
-        for k in range(n):
-            sim.step(DECIMATE)
-            out[k] = [sim.get_real(f"{c}::{v}") for c, v in STATE_SIGNALS]
-        t_end = sim.get_time()
-        sim.terminate()
-    return out, t_end
+#: The wheelset's Theta as the SSP's parameter set gives it (read back from each master).
+THETA = (paths.WHEELSET, "Theta")
 
 
 @pytest.fixture(scope="module")
-def runup(coupled_dir, ssp_path):
+def runup(coupled_dir: Path, ssp_path: Path) -> dict[str, Any]:
     fmpy_held = coupled.simulate(coupled_dir, t_stop=T_STOP, step=H, exchange="jacobi",
                                  tolerance=None, decimate=DECIMATE)
     fmpy_held_states = np.array([fmpy_held[f"{c}.{v}"][1:] for c, v in STATE_SIGNALS]).T
-    ecos, t_end = run_ecos(ssp_path)
-    return {"fmpy": fmpy_held_states, "fmpy_result": fmpy_held, "libcosim": run_libcosim(ssp_path),
-            "ecos": ecos, "ecos_t_end": t_end}
+    n_steps = round(T_STOP / H)
+    libcosim = run_libcosim_ssp(ssp_path, H_NS, n_steps, DECIMATE, STATE_SIGNALS, [THETA])
+    ecos = run_ecos_ssp(ssp_path, H, n_steps, DECIMATE, STATE_SIGNALS, [THETA])
+    return {"fmpy": fmpy_held_states, "fmpy_result": fmpy_held, "libcosim": libcosim, "ecos": ecos}
+
+
+def test_the_ssp_parameter_set_reaches_the_fmus_in_both_masters(runup: dict[str, Any]) -> None:
+    assert runup["libcosim"].final[THETA] == 152.125
+    assert runup["ecos"].final[THETA] == 152.125
 
 
 def relative_deviation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -170,21 +138,22 @@ def test_runup_passes_the_resonance(runup):
     assert abs(v_at - 19.5) < 1.0, f"largest oscillation at {v_at} m/s"
 
 
-def test_libcosim_from_the_ssp_agrees_with_fmpy(runup):
-    dev = relative_deviation(runup["libcosim"], runup["fmpy"])
-    print("libcosim vs fmpy:", dict(zip([v for _, v in STATE_SIGNALS], dev)))
+def test_libcosim_from_the_ssp_agrees_with_fmpy(runup: dict[str, Any]) -> None:
+    assert runup["libcosim"].t_end == T_STOP
+    dev = relative_deviation(runup["libcosim"].values, runup["fmpy"])
+    print("libcosim vs fmpy:", dict(zip([v for _, v in STATE_SIGNALS], dev, strict=True)))
     assert np.all(dev < 1e-9), dev
 
 
-def test_ecos_from_the_ssp_agrees_with_fmpy(runup):
-    assert abs(runup["ecos_t_end"] - T_STOP) < 1e-9
-    dev = relative_deviation(runup["ecos"], runup["fmpy"])
-    print("ecos vs fmpy:", dict(zip([v for _, v in STATE_SIGNALS], dev)))
+def test_ecos_from_the_ssp_agrees_with_fmpy(runup: dict[str, Any]) -> None:
+    assert abs(runup["ecos"].t_end - T_STOP) < 1e-9
+    dev = relative_deviation(runup["ecos"].values, runup["fmpy"])
+    print("ecos vs fmpy:", dict(zip([v for _, v in STATE_SIGNALS], dev, strict=True)))
     assert np.all(dev < 1e-7), dev
 
 
-def test_libcosim_and_ecos_agree(runup):
-    assert np.all(relative_deviation(runup["ecos"], runup["libcosim"]) < 1e-7)
+def test_libcosim_and_ecos_agree(runup: dict[str, Any]) -> None:
+    assert np.all(relative_deviation(runup["ecos"].values, runup["libcosim"].values) < 1e-7)
 
 
 # -- against the monolithic reference ---------------------------------------------------------
@@ -193,8 +162,7 @@ def test_runup_with_input_derivatives_matches_the_monolithic_reference(coupled_d
     """The whole run-up, second-order scheme at H = 1 ms: the peak shaft torque within
     0.1 %, every signal within 1 % of its range; the held scheme (what libcosim and ecos
     run) is off by its first-order coupling error, several percent in x at resonance."""
-    params = coupled.coupled_parameters()
-    p = monolithic.Coupled.from_fmu_parameters(params)
+    p = coupled.reference_parameters(coupled.coupled_parameters(coupled_dir), coupled_dir)
     r = coupled.simulate(coupled_dir, t_stop=T_STOP, step=H, input_derivatives=True,
                          tolerance=1e-10, decimate=DECIMATE)
     ref = monolithic.simulate(p, r.time, rtol=1e-10)
@@ -237,7 +205,7 @@ def test_coupling_error_is_second_order_with_input_derivatives(convergence_table
     assert 1.85 < order < 2.2, order
     # and the error is far below the held scheme's at every H
     held = convergence_table["inputs held"]["error"][signal]
-    assert all(a < b / 10 for a, b in zip(t["error"][signal], held))
+    assert all(a < b / 10 for a, b in zip(t["error"][signal], held, strict=True))
 
 
 def test_derivatives_need_the_ordered_exchange(convergence_table):

@@ -1,4 +1,4 @@
-"""python/demo.py: the envelope estimate on a synthetic signal, and an end-to-end run."""
+"""wheelsetbogie.demo: the envelope estimate on a synthetic signal, and an end-to-end run."""
 
 from __future__ import annotations
 
@@ -7,9 +7,10 @@ import math
 
 import numpy as np
 import pytest
-
-import demo
-from fmu_helpers import PARAMETER_START, expected_calculated_parameters
+from fmu_helpers import PARAMETER_START
+from wheelsetbogie import demo
+from wheelsetbogie.fmu import fit_harmonic, real_starts
+from wheelsetbogie.formula17 import ModelConstants
 
 
 def test_oscillation_envelope_of_a_synthetic_signal():
@@ -36,8 +37,7 @@ def test_demo_end_to_end(fmu_path, model_description, tmp_path, capsys):
     summary = demo.main(["--fmu", str(fmu_path), "--out", str(tmp_path / "out")])
     printed = capsys.readouterr().out
 
-    expected = expected_calculated_parameters(PARAMETER_START)
-    assert summary.v_res == pytest.approx(expected["v_res"], rel=1e-12)
+    assert summary.v_res == pytest.approx(ModelConstants(PARAMETER_START).v_res, rel=1e-12)
     assert 1.5e-3 < summary.peak_amplitude < 4e-3
     assert 0.95 * summary.v_res < summary.peak_speed < 1.1 * summary.v_res
     assert summary.F_min < summary.F_max
@@ -50,7 +50,7 @@ def test_demo_end_to_end(fmu_path, model_description, tmp_path, capsys):
     with csv_path.open() as f:
         rows = list(csv.reader(f))
     outputs = [v.name for v in model_description.modelVariables if v.causality == "output"]
-    assert rows[0] == ["time"] + outputs
+    assert rows[0] == ["time", *outputs]
     assert len(rows) == 1 + 20001
     table = np.array(rows[1:], dtype=float)
     assert np.all(np.isfinite(table))
@@ -103,7 +103,7 @@ def test_demo_skips_missing_and_failing_solvers(fmu_path, tmp_path, capsys, monk
 
 
 def test_formula_17_and_the_allowed_gpe(model_description, fmu_dir):
-    model = demo.ModelConstants(demo.start_values(model_description))
+    model = ModelConstants(real_starts(model_description))
     v_res = model.p["R"] * math.sqrt(model.omega_sq)
     # physics.md section 4: the (17) amplitude peaks near v_res at 2.62 mm; linear in e.
     assert float(model.x_amplitude(v_res)) == pytest.approx(2.62e-3, rel=2e-3)
@@ -129,4 +129,4 @@ def test_crests_and_harmonic_fit_of_synthetic_signals():
     assert len(idx) == pytest.approx(5.0 / period, abs=1)
     np.testing.assert_allclose(height, 1.5, rtol=2e-4)  # sampled 27 times a period
     phase = 2 * math.pi * t / period
-    assert demo.fit_harmonic(t, phase, x + 0.01 * t) == pytest.approx(1.5, rel=1e-12)
+    assert fit_harmonic(t, phase, x + 0.01 * t) == pytest.approx(1.5, rel=1e-12)

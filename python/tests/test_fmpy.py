@@ -11,17 +11,16 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
-
-import demo
 from fmu_helpers import (
     CALCULATED_PARAMETERS,
     INPUT_START,
     OUTPUTS,
     PARAMETER_START,
     assert_bit_identical,
-    expected_calculated_parameters,
     time_grid,
 )
+from wheelsetbogie import demo
+from wheelsetbogie.formula17 import ModelConstants
 
 DT = 0.005
 
@@ -82,8 +81,8 @@ def test_interface_contract(model_description):
 
 def test_calculated_parameters_default(fmu):
     with fmu.started() as slave:
-        got = dict(zip(CALCULATED_PARAMETERS, fmu.get(slave, CALCULATED_PARAMETERS)))
-    expected = expected_calculated_parameters(PARAMETER_START)
+        got = dict(zip(CALCULATED_PARAMETERS, fmu.get(slave, CALCULATED_PARAMETERS), strict=True))
+    expected = ModelConstants(PARAMETER_START).calculated_parameters()
     for name in CALCULATED_PARAMETERS:
         assert got[name] == pytest.approx(expected[name], rel=1e-12), name
     # The figures of the specification, independently of the formulas above.
@@ -99,9 +98,9 @@ def test_calculated_parameters_follow_parameters(fmu):
     changed = {"m1": 20000.0, "m2": 1200.0, "Theta": 500.0, "R": 0.5, "s": 4e6, "k": 2e4,
                "c": 2.0, "e": 1e-3}
     with fmu.started(changed) as slave:
-        got = dict(zip(CALCULATED_PARAMETERS, fmu.get(slave, CALCULATED_PARAMETERS)))
-    expected = expected_calculated_parameters({**PARAMETER_START, **changed})
-    default = expected_calculated_parameters(PARAMETER_START)
+        got = dict(zip(CALCULATED_PARAMETERS, fmu.get(slave, CALCULATED_PARAMETERS), strict=True))
+    expected = ModelConstants({**PARAMETER_START, **changed}).calculated_parameters()
+    default = ModelConstants(PARAMETER_START).calculated_parameters()
     for name in CALCULATED_PARAMETERS:
         assert got[name] == pytest.approx(expected[name], rel=1e-12), name
         assert got[name] != pytest.approx(default[name], rel=1e-3), name
@@ -110,7 +109,7 @@ def test_calculated_parameters_follow_parameters(fmu):
 def test_initial_outputs_follow_initial_conditions(fmu):
     init = {"v0": 3.0, "x0": 1e-3, "xdot0": 0.02, "phi0": 0.5}
     with fmu.started(init) as slave:
-        got = dict(zip(OUTPUTS, fmu.get(slave, OUTPUTS)))
+        got = dict(zip(OUTPUTS, fmu.get(slave, OUTPUTS), strict=True))
     R = PARAMETER_START["R"]
     x2 = R * init["phi0"]
     expected = {
@@ -134,7 +133,7 @@ def default_run(fmu_path, fmu):
     calculated parameters of the default parameter set."""
     result = simulate_fmu(str(fmu_path), output_interval=DT)
     with fmu.started() as slave:
-        calculated = dict(zip(CALCULATED_PARAMETERS, fmu.get(slave, CALCULATED_PARAMETERS)))
+        calculated = dict(zip(CALCULATED_PARAMETERS, fmu.get(slave, CALCULATED_PARAMETERS), strict=True))
     return result, calculated
 
 

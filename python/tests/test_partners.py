@@ -8,66 +8,45 @@ paths follow from the WheelsetBogie path under test (``$WHEELSET_FMU`` or the de
 
 from __future__ import annotations
 
+import contextlib
 import math
-import shutil
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description, simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
+from wheelsetbogie.fmu import ExtractedFmu
+from wheelsetbogie.paths import PARTNERS
 
-PARTNERS = ["TractionDrive", "TractionControl"]
+#: The ``slave`` fixture: a partner's name -> (instantiated slave, value references).
+SlaveFactory = Callable[[str], tuple[Any, dict[str, int]]]
 
 # TractionDrive defaults
 J_M, I_GEAR, K_C, D_C = 3.5, 6.5, 6.0e4, 91.65
 W0 = 1.0 / 0.43
 
 
-@pytest.fixture(scope="session")
-def partner_paths(fmu_path) -> dict[str, Path]:
-    """modelIdentifier -> path of each partner FMU, packaged beside WheelsetBogie.fmu."""
-    paths = {name: fmu_path.parent / f"{name}.fmu" for name in PARTNERS}
-    missing = [str(p) for p in paths.values() if not p.is_file()]
-    if missing:
-        pytest.fail(
-            f"partner FMUs not found: {', '.join(missing)}. `cargo xtask fmu` packages them "
-            "next to WheelsetBogie.fmu.",
-            pytrace=False,
-        )
-    return paths
-
-
 @pytest.fixture
-def slave(partner_paths, tmp_path):
+def slave(partner_paths: dict[str, Path], tmp_path: Path) -> Iterator[SlaveFactory]:
     """Factory: an instantiated FMU2Slave of a partner plus its name -> value reference map;
     every slave made is terminated and freed afterwards."""
-    made = []
+    made: list[Any] = []
 
-    def make(name: str):
-        path = partner_paths[name]
-        md = read_model_description(str(path))
-        unzip = extract(str(path), unzipdir=str(tmp_path / f"{name}-{len(made)}"))
-        s = FMU2Slave(
-            guid=md.guid,
-            unzipDirectory=unzip,
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=name,
-        )
-        s.instantiate()
-        made.append((s, unzip))
-        return s, {v.name: v.valueReference for v in md.modelVariables}
+    def make(name: str) -> tuple[Any, dict[str, int]]:
+        extracted = ExtractedFmu.extract(partner_paths[name], tmp_path / f"{name}-{len(made)}")
+        s = extracted.instantiate(instance_name=name)
+        made.append(s)
+        return s, {n: extracted.vr(n) for n in extracted.variables}
 
     yield make
-    for s, unzip in made:
-        try:
+    for s in made:
+        with contextlib.suppress(FMICallException):  # a test may have terminated it
             s.terminate()
-        except FMICallException:
-            pass
         s.freeInstance()
-        shutil.rmtree(unzip, ignore_errors=True)
 
 
 def start(s, start_time: float = 0.0) -> None:
@@ -189,7 +168,7 @@ def richardson(s, outs, t, dt):
         ys.append(s.getReal(outs))
     s.setFMUstate(state)
     s.freeFMUstate(state)
-    return [2 * (b - a) / (dt / 2) - (c - a) / dt for a, c, b in zip(y0, ys[0], ys[1])]
+    return [2 * (b - a) / (dt / 2) - (c - a) / dt for a, c, b in zip(y0, ys[0], ys[1], strict=True)]
 
 
 def test_drive_derivative_functions(slave):
@@ -209,7 +188,7 @@ def test_drive_derivative_functions(slave):
     # extrapolated: a forward difference alone errs by y''*dt/2, large for motor_speed.
     analytic = s.getRealOutputDerivatives(outs, [1, 1, 1])
     fd = richardson(s, outs, t, 2e-6)
-    for a, n in zip(analytic, fd):
+    for a, n in zip(analytic, fd, strict=True):
         assert a == pytest.approx(n, rel=1e-5), (analytic, fd)
     # An input rate enters M' through the damper: -i^2 d_c per rad/s^2.
     s.setRealInputDerivatives([vr["wheel_speed"]], [1], [1.0])

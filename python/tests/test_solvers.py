@@ -1,7 +1,8 @@
 """The `solver` parameter under fmpy, on the packaged FMU: every item runs the default
-experiment; switching solver changes the motion and nothing else; the approximate
-solvers stand where the issue says against the exact one; the resonance outputs are
-formula (17) at the fundamental speed."""
+experiment; switching solver changes the motion and nothing else; every approximate
+solver's envelope of x is the exact one's within 2 %, the corrected perturbation series
+stays within 1 % of the peak amplitude in x itself while the first-order one drifts in
+phase; the resonance outputs are formula (17) at the fundamental speed."""
 
 from __future__ import annotations
 
@@ -10,27 +11,12 @@ import math
 import numpy as np
 import pytest
 from fmpy import simulate_fmu
-
-import demo
 from fmu_helpers import CALCULATED_PARAMETERS, OUTPUTS, PARAMETER_START
+from wheelsetbogie import demo
+from wheelsetbogie.formula17 import ModelConstants
 
 DT = 0.005
 SOLVERS = {1: "exact", 2: "perturbation", 3: "steadyState", 4: "perturbationCorrected"}
-
-
-def formula_17(p, v):
-    """(x amplitude, F amplitude) of formula (17) and its force companion at speed v,
-    written again from physics.md and the FMU documentation."""
-    m2_eff = p["m2"] + p["Theta"] / p["R"] ** 2
-    w1_sq = p["s"] / p["m1"]
-    w_sq = w1_sq + p["s"] / m2_eff
-    k1 = p["k"] / p["m1"]
-    kappa = k1 + p["k"] / m2_eff
-    eps = p["e"] * p["m2"] * p["R"] / (p["m2"] * p["R"] ** 2 + p["Theta"])
-    R = p["R"]
-    den = np.hypot(R * R * w_sq - v * v, R * kappa * v)
-    num = np.hypot(R * R * w1_sq - v * v, R * k1 * v)
-    return eps * R * v * v / den, p["Theta"] * eps * v * v * num / (R ** 3 * den)
 
 
 @pytest.fixture(scope="module")
@@ -75,15 +61,16 @@ def test_switching_solver_changes_the_motion_and_nothing_else(fmu):
 
 
 def test_resonance_outputs_are_formula_17_at_the_fundamental_speed(runs):
+    model = ModelConstants(PARAMETER_START)
     for item, r in runs.items():
-        a_x, a_f = formula_17(PARAMETER_START, r["v_fund"])
+        a_x, a_f = model.x_amplitude(r["v_fund"]), model.force_amplitude(r["v_fund"])
         np.testing.assert_allclose(r["x_amplitude"], a_x, rtol=1e-12, err_msg=SOLVERS[item])
         np.testing.assert_allclose(r["F_amplitude"], a_f, rtol=1e-12, err_msg=SOLVERS[item])
 
 
 def test_approximate_solvers_against_exact(runs, fmu):
     """The envelope of x agrees for every solver; the time signal of the first-order
-    series drifts after the resonance (physics.md section 5), the corrected one stays
+    series drifts in phase after the resonance, the corrected one stays
     within 1 % of the peak amplitude."""
     with fmu.started() as slave:
         omega = fmu.get(slave, ["omega"])[0]

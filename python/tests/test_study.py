@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
-
-import demo
-from wheelsetbogie import study, tolerance
+from wheelsetbogie import demo, study, tolerance
+from wheelsetbogie.fmu import real_starts
+from wheelsetbogie.formula17 import ModelConstants
 from wheelsetbogie.vehicle import Limits, Tolerance
 
 REPO = Path(__file__).resolve().parent.parent.parent
@@ -38,7 +38,7 @@ def studies(fmu_path, tmp_path_factory):
 
 def test_default_vehicle_equals_the_demo(studies, model_description):
     result, out = studies["default"]
-    model = demo.ModelConstants(demo.start_values(model_description))
+    model = ModelConstants(real_starts(model_description))
     gpe = demo.allowed_gpe(model, 1e-3, 2e3, (0.0, 90.0 / KMH))
     # The demo takes the worst speed on a 4001-point grid, the study refines it: they
     # agree to the grid's (quadratic) error, and to the digits both print.
@@ -162,7 +162,7 @@ LIMITS = Limits(1e-3, 2e3, (0.0, 25.0))
     Tolerance("uniform", 0.0, 2.0e-4, 20_000, 3),
 ])
 def test_monte_carlo_share_matches_the_closed_form(model_description, tol):
-    params = {k: v for k, v in demo.start_values(model_description).items()
+    params = {k: v for k, v in real_starts(model_description).items()
               if k in ("m1", "m2", "Theta", "R", "s", "k", "c", "e")}
     gpe = study.allowed_gpe(params, LIMITS)
     mc = tolerance.monte_carlo(params, LIMITS, tol)
@@ -199,32 +199,44 @@ speed_range_kmh = [0.0, 90.0]
 
 BAD = {
     "not TOML": ("name = \"x\"\n[vehicle\n", "not valid TOML"),
-    "unknown top key": (GOOD + "[vehicel]\nm1 = 1.0\n", "unknown key 'vehicel' in the top level (did you mean 'vehicle'?)"),
-    "unknown vehicle key": (GOOD.replace("s = 5.0e6", "stiffness = 5.0e6"), "unknown key 'stiffness' in [vehicle]"),
+    "unknown top key": (GOOD + "[vehicel]\nm1 = 1.0\n",
+                        "unknown key 'vehicel' in the top level (did you mean 'vehicle'?)"),
+    "unknown vehicle key": (GOOD.replace("s = 5.0e6", "stiffness = 5.0e6"),
+                            "unknown key 'stiffness' in [vehicle]"),
     "study sets v0": (GOOD.replace("s = 5.0e6", "v0 = 3.0"), "[vehicle] v0 cannot be set"),
-    "string value": (GOOD.replace("s = 5.0e6", "s = \"5 MN/m\""), "[vehicle] s must be a plain number in N/m"),
-    "negative": (GOOD.replace("s = 5.0e6", "s = -5.0e6"), "[vehicle] s = -5000000.0 N/m is out of the FMU's range: s must be >= 0"),
+    "string value": (GOOD.replace("s = 5.0e6", "s = \"5 MN/m\""),
+                     "[vehicle] s must be a plain number in N/m"),
+    "negative": (GOOD.replace("s = 5.0e6", "s = -5.0e6"),
+                 "[vehicle] s = -5000000.0 N/m is out of the FMU's range: s must be >= 0"),
     "radius in mm": (GOOD.replace("s = 5.0e6", "R = 430.0"), "[vehicle] R = 430.0 m is far too large"),
     "no damping": (GOOD.replace("s = 5.0e6", "k = 0.0"), "[vehicle] k = 0 N.s/m is not allowed"),
     "force in N": (GOOD.replace("max_force_amplitude_kN = 2.0", "max_force_amplitude_kN = 2000.0"),
                    "max_force_amplitude_kN = 2000 is not allowed: it is in kN (not N)"),
     "unit in key": (GOOD.replace("max_force_amplitude_kN", "max_force_amplitude_N"),
-                    "unknown key 'max_force_amplitude_N' in [limits] (did you mean 'max_force_amplitude_kN'?)"),
-    "missing limit": (GOOD.replace("max_x_amplitude_mm = 1.0\n", ""), "[limits] max_x_amplitude_mm is missing"),
-    "empty range": (GOOD.replace("[0.0, 90.0]", "[90.0, 90.0]"), "speed_range_kmh = [90, 90] is empty or reversed"),
-    "reversed range": (GOOD.replace("[0.0, 90.0]", "[90.0, 10.0]"), "speed_range_kmh = [90, 10] is empty or reversed"),
+                    "unknown key 'max_force_amplitude_N' in [limits] "
+                    "(did you mean 'max_force_amplitude_kN'?)"),
+    "missing limit": (GOOD.replace("max_x_amplitude_mm = 1.0\n", ""),
+                      "[limits] max_x_amplitude_mm is missing"),
+    "empty range": (GOOD.replace("[0.0, 90.0]", "[90.0, 90.0]"),
+                    "speed_range_kmh = [90, 90] is empty or reversed"),
+    "reversed range": (GOOD.replace("[0.0, 90.0]", "[90.0, 10.0]"),
+                       "speed_range_kmh = [90, 10] is empty or reversed"),
     "range not two": (GOOD.replace("[0.0, 90.0]", "[90.0]"), "speed_range_kmh must be two numbers [LO, HI]"),
     "no name": (GOOD.replace("name = \"ok\"\n", ""), "name must be given"),
-    "tolerance key of the other distribution": (GOOD + "[tolerance]\ne_mean_mm = 0.1\ne_std_mm = 0.05\ne_max_mm = 1.0\n",
-                                                "e_max_mm belongs to distribution = \"uniform\""),
-    "tolerance std": (GOOD + "[tolerance]\ne_mean_mm = 0.1\ne_std_mm = 0.0\n", "[tolerance] e_std_mm must be > 0"),
-    "bad distribution": (GOOD + "[tolerance]\ndistribution = \"lognormal\"\n", "distribution = 'lognormal' is not allowed"),
+    "tolerance key of the other distribution": (
+        GOOD + "[tolerance]\ne_mean_mm = 0.1\ne_std_mm = 0.05\ne_max_mm = 1.0\n",
+        "e_max_mm belongs to distribution = \"uniform\""),
+    "tolerance std": (GOOD + "[tolerance]\ne_mean_mm = 0.1\ne_std_mm = 0.0\n",
+                      "[tolerance] e_std_mm must be > 0"),
+    "bad distribution": (GOOD + "[tolerance]\ndistribution = \"lognormal\"\n",
+                         "distribution = 'lognormal' is not allowed"),
     "map parameter": (GOOD + "[map]\nparameters = [\"s\", \"e\"]\n", "map parameter 'e' is not allowed"),
     "FMU refuses a guidance too stiff to integrate": (
         GOOD.replace("s = 5.0e6", "s = 1.0e10\nm1 = 1.0\nm2 = 1.0"),
         "the FMU refuses this vehicle: fmi2ExitInitializationMode: s, m1, m2, Theta, R give omega = "),
     "FMU refuses e >= R": (GOOD.replace("s = 5.0e6", "R = 0.01\ne = 0.02"),
-                          "the FMU refuses this vehicle: fmi2ExitInitializationMode: e = 0.02 m is not allowed"),
+                          "the FMU refuses this vehicle: fmi2ExitInitializationMode: "
+                          "e = 0.02 m is not allowed"),
 }
 
 

@@ -1,10 +1,13 @@
-"""The WheelsetBogie FMU through fmpy: where it is, what its description says, the
-parameter check it does at initialization, its resonance outputs at a speed, and the
-exact solver held at a constant speed.
+"""The FMUs through fmpy: what a description says (start values, outputs),
+:class:`ExtractedFmu` (an extracted FMU whose slaves the tests, the demo and the coupled
+master drive by variable name), and for the study the parameter check the FMU does at
+initialization, its resonance outputs at a speed, and the exact solver held at a
+constant speed.
 
-Everything here is plain data or a function of plain data, so that worker processes
-(:mod:`wheelsetbogie.parallel`) can run it: a worker opens its own FMU instance from
-the extracted directory and reuses it through ``fmi2Reset``.
+The study's part (:class:`FmuHandle`, :class:`Instance`) is plain data or a function of
+plain data, so that worker processes (:mod:`wheelsetbogie.parallel`) can run it: a
+worker opens its own FMU instance from the extracted directory and reuses it through
+``fmi2Reset``.
 """
 
 from __future__ import annotations
@@ -14,10 +17,11 @@ import math
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from ctypes import byref
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -31,27 +35,138 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
-from .formula17 import ModelConstants
+from .formula17 import FloatArray, ModelConstants
 from .vehicle import ParameterInfo
 
-REPO_ROOT = Path(__file__).resolve().parent.parent.parent
-FMU_NAME = "WheelsetBogie.fmu"
+#: The instance name of slaves made by :class:`ExtractedFmu` unless told otherwise.
+INSTANCE_NAME = "wb"
 #: The outputs of one held run that the fit needs.
 HELD_OUTPUTS = ("x", "F", "x2", "v1")
 RESONANCE_OUTPUTS = ("x_amplitude", "F_amplitude", "v_fund")
 
 
-def default_fmu_path() -> Path:
-    """``$WHEELSET_FMU``, else the FMU that ``cargo xtask fmu`` builds under
-    ``$CARGO_TARGET_DIR`` (relative to the repository) or ``<repo>/target``."""
-    explicit = os.environ.get("WHEELSET_FMU")
-    if explicit:
-        return Path(explicit)
-    target = os.environ.get("CARGO_TARGET_DIR")
-    base = Path(target) if target else Path("target")
-    if not base.is_absolute():
-        base = REPO_ROOT / base
-    return base / "fmu" / FMU_NAME
+def real_starts(md: Any) -> dict[str, float]:
+    """Start values of the Real parameters and inputs of the description ``md`` (fmpy's
+    ModelDescription), by name, in SI units."""
+    return {v.name: float(v.start) for v in md.modelVariables
+            if v.type == "Real" and v.start is not None and v.causality in ("parameter", "input")}
+
+
+def output_names(md: Any) -> list[str]:
+    """Names of the output variables of ``md``, in description order."""
+    return [v.name for v in md.modelVariables if v.causality == "output"]
+
+
+@cache
+def description(fmu_path: Path) -> Any:
+    """The parsed modelDescription.xml of the FMU file ``fmu_path`` (read once)."""
+    return read_model_description(str(fmu_path))
+
+
+class ExtractedFmu:
+    """An FMU extracted into a directory, with its description: makes FMU2Slave
+    instances of it and drives them by variable name."""
+
+    def __init__(self, unzip_dir: Path, md: Any):
+        self.unzip_dir = Path(unzip_dir)
+        self.md = md
+        self.variables = {v.name: v for v in md.modelVariables}
+
+    @classmethod
+    def extract(cls, fmu_path: Path, unzip_dir: Path) -> ExtractedFmu:
+        """Extracts ``fmu_path`` into ``unzip_dir`` (made if missing)."""
+        md = description(Path(fmu_path))
+        extract(str(fmu_path), unzipdir=str(unzip_dir))
+        return cls(unzip_dir, md)
+
+    def vr(self, name: str) -> int:
+        """Value reference of the variable ``name``."""
+        return int(self.variables[name].valueReference)
+
+    def vrs(self, names: Iterable[str]) -> list[int]:
+        """Value references of ``names``, in order."""
+        return [self.vr(n) for n in names]
+
+    def new_slave(self, guid: str | None = None, instance_name: str = INSTANCE_NAME) -> FMU2Slave:
+        """A not yet instantiated FMU2Slave (optionally with a different GUID)."""
+        return FMU2Slave(
+            guid=self.md.guid if guid is None else guid,
+            unzipDirectory=str(self.unzip_dir),
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+
+    def instantiate(self, instance_name: str = INSTANCE_NAME) -> FMU2Slave:
+        """A freshly instantiated slave (state: instantiated)."""
+        slave = self.new_slave(instance_name=instance_name)
+        slave.instantiate()
+        return slave
+
+    def set_values(self, slave: FMU2Slave, values: Mapping[str, float]) -> None:
+        """Sets variables by name, with the FMI setter that fits each variable's type."""
+        for name, value in values.items():
+            var = self.variables[name]
+            if var.type == "Real":
+                slave.setReal([var.valueReference], [float(value)])
+            elif var.type in ("Integer", "Enumeration"):
+                slave.setInteger([var.valueReference], [int(value)])
+            elif var.type == "Boolean":
+                slave.setBoolean([var.valueReference], [bool(value)])
+            else:
+                raise TypeError(f"cannot set {name} of type {var.type}")
+
+    def initialize(self, slave: FMU2Slave, start_values: Mapping[str, float] | None = None,
+                   start_time: float = 0.0) -> None:
+        """setupExperiment (no tolerance, no stop time, as libcosim and ecos do), start
+        values, enter and exit initialization mode."""
+        slave.setupExperiment(tolerance=None, startTime=start_time, stopTime=None)
+        if start_values:
+            self.set_values(slave, start_values)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+
+    @contextmanager
+    def started(self, start_values: Mapping[str, float] | None = None, start_time: float = 0.0,
+                instance_name: str = INSTANCE_NAME) -> Iterator[FMU2Slave]:
+        """An instantiated and initialized slave, freed on exit."""
+        slave = self.instantiate(instance_name)
+        try:
+            self.initialize(slave, start_values, start_time)
+            yield slave
+        finally:
+            slave.freeInstance()
+
+    def get(self, slave: FMU2Slave, names: Sequence[str]) -> FloatArray:
+        """Current Real values of ``names``."""
+        return np.array(slave.getReal(self.vrs(names)), dtype=float)
+
+    def run(self, slave: FMU2Slave, times: Sequence[float] | FloatArray,
+            names: Sequence[str] = ()) -> FloatArray:
+        """doStep from times[i] to times[i+1] for all i; returns the values of ``names``
+        after each step, shape (len(times) - 1, len(names))."""
+        vrs = self.vrs(names)
+        out = np.empty((len(times) - 1, len(vrs)))
+        for i in range(len(times) - 1):
+            slave.doStep(currentCommunicationPoint=float(times[i]),
+                         communicationStepSize=float(times[i + 1] - times[i]))
+            if vrs:
+                out[i] = slave.getReal(vrs)
+        return out
+
+    def reference_run(self, times: Sequence[float] | FloatArray, names: Sequence[str],
+                      start_values: Mapping[str, float] | None = None,
+                      ) -> tuple[FloatArray, FloatArray]:
+        """A complete fmpy run over the communication points ``times``, the reference the
+        other masters are compared with.
+
+        Returns ``(initial, steps)``: the values of ``names`` after initialization, and
+        after each step (shape (len(times) - 1, len(names))).
+        """
+        with self.started(start_values, start_time=float(times[0])) as slave:
+            initial = self.get(slave, names)
+            steps = self.run(slave, times, names)
+            slave.terminate()
+        return initial, steps
 
 
 class FmuRefused(Exception):

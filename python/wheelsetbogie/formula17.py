@@ -1,6 +1,6 @@
-"""Formula (17) of the paper and the contact-force amplitude that goes with it, as the
-FMU computes them (``src/model/steady.rs``), for one vehicle or, broadcast over numpy
-arrays, for many (design maps, Monte Carlo samples).
+"""Formula (17) of the paper, the contact-force amplitude that goes with it and the
+FMU's calculated parameters, as the FMU computes them (``src/model/steady.rs``), for one
+vehicle or, broadcast over numpy arrays, for many (design maps, Monte Carlo samples).
 
 Both amplitudes are proportional to the eccentricity e, so the study works with the
 amplitude *per unit e*: the largest e that keeps an amplitude under its limit over a
@@ -61,6 +61,16 @@ class ModelConstants:
     def v_res(self) -> Value:
         """Resonance speed R*omega [m/s]."""
         return self.p["R"] * np.sqrt(self.omega_sq)
+
+    @property
+    def delta(self) -> Value:
+        """delta = c R/m1, the drag's coefficient in the bogie's equation."""
+        return self.p["c"] * self.p["R"] / self.p["m1"]
+
+    def calculated_parameters(self) -> dict[str, Value]:
+        """The FMU's calculated parameters as its description defines them, by name."""
+        return {"omega": np.sqrt(self.omega_sq), "kappa": self.kappa, "epsilon": self.epsilon(),
+                "delta": self.delta, "v_res": self.v_res}
 
     def epsilon(self, e: Value | None = None) -> Value:
         """epsilon = e m2 R/(m2 R^2 + Theta), for the FMU's e or the one given."""

@@ -37,6 +37,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from . import fmu as fmu_mod
+from . import paths
 from .formula17 import BoolArray, FloatArray, ModelConstants, speed_grid_size, worst_over_range
 from .parallel import HeldTask, available_cores, run_held
 from .tolerance import MonteCarlo, analytic_share, monte_carlo
@@ -369,7 +370,7 @@ def main(argv: list[str] | None = None) -> StudyResult:
     parser.add_argument("--out", type=Path, default=None,
                         help="output directory (default: results/study/<name>/ in the repository)")
     parser.add_argument("--fmu", type=Path, default=None,
-                        help=f"the FMU (default: {fmu_mod.default_fmu_path()})")
+                        help=f"the FMU (default: {paths.default_fmu_path()})")
     parser.add_argument("--map", type=parse_map, action="append", default=None, metavar="A,B",
                         help="a design map over parameters A and B (repeatable; replaces the "
                              "file's [map] parameters; default s,k)")
@@ -378,7 +379,7 @@ def main(argv: list[str] | None = None) -> StudyResult:
     args = parser.parse_args(argv)
     started = time.perf_counter()
 
-    fmu_path = args.fmu if args.fmu is not None else fmu_mod.default_fmu_path()
+    fmu_path = args.fmu if args.fmu is not None else paths.default_fmu_path()
     if not fmu_path.is_file():
         print(f"study: FMU not found: {fmu_path} (build it with `cargo xtask fmu`)", file=sys.stderr)
         raise SystemExit(1)
@@ -396,7 +397,7 @@ def main(argv: list[str] | None = None) -> StudyResult:
             fail(f"{args.vehicle}: the FMU refuses this vehicle: {err}")
         result = run_study(vehicle, handle, maps, args.jobs)
 
-    out = args.out if args.out is not None else fmu_mod.REPO_ROOT / "results" / "study" / vehicle.slug
+    out = args.out if args.out is not None else paths.REPO_ROOT / "results" / "study" / vehicle.slug
     from .report import write_report  # matplotlib only once there is something to draw
 
     result.run_time = time.perf_counter() - started

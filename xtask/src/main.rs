@@ -8,7 +8,7 @@
 //!   (`results/index.html` with its plots and CSV), print a summary; refreshes the
 //!   pictures in `docs/` that the README and the FMU's documentation show
 //! - `bench`: time the FMU in-process through the C ABI (the `bench` crate), scipy's
-//!   solve_ivp and fmpy (`python/bench.py`); prints one table
+//!   solve_ivp and fmpy (`python -m wheelsetbogie.bench`); prints one table
 //! - `study --vehicle FILE.toml [--out DIR]`: the allowed-GPE study of any vehicle
 //!   (`python -m wheelsetbogie.study`); exits with the study's status (2: bad input)
 //! - `fuzz`: a bounded libFuzzer campaign (`fuzz/`, cargo-fuzz) on each of the six fuzz
@@ -483,7 +483,7 @@ fn demo(args: &[String]) -> Result {
     let fmu = fmu()?;
     let out = root().join("results");
     run(Command::new(python())
-        .arg(root().join("python").join("demo.py"))
+        .args(["-m", "wheelsetbogie.demo"])
         .arg("--fmu")
         .arg(&fmu)
         .arg("--out")
@@ -493,7 +493,7 @@ fn demo(args: &[String]) -> Result {
         .args(args))
 }
 
-/// The coupled system through the scripted fmpy master (`python/coupled.py`): the run-up
+/// The coupled system through the scripted fmpy master (`python -m wheelsetbogie.coupled`): the run-up
 /// through the GPE resonance with and without GPE, and the coupling error against H.
 /// Extra arguments go to the script (`--help` lists them).
 fn coupled(args: &[String]) -> Result {
@@ -506,14 +506,14 @@ fn coupled(args: &[String]) -> Result {
         args.iter().map(String::as_str).collect()
     };
     run(Command::new(python())
-        .arg(root().join("python").join("coupled.py"))
+        .args(["-m", "wheelsetbogie.coupled"])
         .arg("--fmu-dir")
         .arg(dir)
         .args(args))
 }
 
 /// The benchmark: the library through the C ABI (the `bench` binary), then scipy and
-/// fmpy (`python/bench.py`), which prints the combined table. Figures only, no asserts.
+/// fmpy (`python -m wheelsetbogie.bench`), which prints the combined table. Figures only, no asserts.
 fn bench() -> Result {
     ensure_venv()?;
     let fmu = fmu()?;
@@ -531,7 +531,7 @@ fn bench() -> Result {
         .arg("--reference")
         .arg(&reference))?;
     run(Command::new(python())
-        .arg(root().join("python").join("bench.py"))
+        .args(["-m", "wheelsetbogie.bench"])
         .arg("--fmu")
         .arg(&fmu)
         .arg("--fmu-results")
@@ -568,19 +568,22 @@ fn study(args: &[String]) -> ExitCode {
 fn test() -> Result {
     prerequisites()?;
     run(cargo().args(["test", "--workspace", "--all-targets"]))?;
-    // The Python package's lint and type checks (seconds; the caches live in target/).
-    let package = root().join("python").join("wheelsetbogie");
+    // Lint and type checks of all of python/, the package and its tests (seconds; the
+    // caches live in target/).
+    let (package, tests) = (root().join("python").join("wheelsetbogie"), root().join("python").join("tests"));
     let config = root().join("python").join("pyproject.toml");
     run(Command::new(python())
         .args(["-m", "ruff", "check", "--no-cache", "--config"])
         .arg(&config)
-        .arg(&package))?;
+        .arg(&package)
+        .arg(&tests))?;
     run(Command::new(python())
         .args(["-m", "mypy", "--config-file"])
         .arg(&config)
         .arg("--cache-dir")
         .arg(target_dir().join("mypy_cache"))
-        .arg(&package))?;
+        .arg(&package)
+        .arg(&tests))?;
     let fmu = fmu()?;
     run(Command::new(python())
         .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])

@@ -9,6 +9,7 @@ fmpy co-simulation master. Copy it, it is meant to be read.
 The same system, with the same parameters, is ``ssp/WheelsetDrive/SystemStructure.ssd``,
 packaged by ``cargo xtask fmu`` as ``WheelsetDrive.ssp`` next to the three FMUs; libcosim
 and ecos run it from there (python/tests/test_coupled.py compares them with this master).
+Every start value not set here is the FMU's own, read from its modelDescription.xml.
 
 The master (``simulate``) is a Jacobi scheme with a fixed communication step H: every FMU
 steps over [t_n, t_n + H] with inputs known at t_n, then outputs are exchanged.
@@ -37,32 +38,35 @@ The exchange at a communication point (``exchange``):
 
 Commands:
 
-    python python/coupled.py --scenario      # run-up through the GPE resonance: peak shaft torques, plot
-    python python/coupled.py --convergence   # coupling error against a monolithic reference vs H
+    python -m wheelsetbogie.coupled --scenario     # run-up through the GPE resonance: peak torques, plot
+    python -m wheelsetbogie.coupled --convergence  # coupling error against a monolithic reference vs H
 
-The FMUs are looked up in ``--fmu-dir`` (default: the directory of $WHEELSET_FMU, else
-$CARGO_TARGET_DIR/fmu or target/fmu), where ``cargo xtask fmu`` puts them.
+The FMUs are looked up in ``--fmu-dir`` (default: :func:`wheelsetbogie.paths.default_fmu_dir`,
+where ``cargo xtask fmu`` puts them).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import itertools
 import math
-import os
 import shutil
 import sys
 import tempfile
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 
-ROOT = Path(__file__).resolve().parent.parent
+from . import monolithic, paths
+from .fmu import ExtractedFmu, description, real_starts
+from .formula17 import FloatArray
 
-COMPONENTS = ("WheelsetBogie", "TractionDrive", "TractionControl")
+COMPONENTS = paths.COMPONENTS
+#: Start values by component, then variable name.
+Parameters = Mapping[str, Mapping[str, float]]
 
 #: (source component, output, sink component, input), in the order of the "ordered"
 #: exchange: sources without direct feedthrough first, the drive's M last.
@@ -73,33 +77,55 @@ CONNECTIONS = (
     ("TractionDrive", "M", "WheelsetBogie", "M"),
 )
 
-#: The drive's defaults (TractionDrive's modelDescription) and the wheelset's.
-J_M, GEAR, R_WHEEL, THETA_TOTAL = 3.5, 6.5, 0.43, 300.0
+def start_values(fmu_dir: Path | None = None,
+                 changes: Parameters | None = None) -> dict[str, dict[str, float]]:
+    """Every component's start values (Real parameters and inputs) from its description
+    in ``fmu_dir``, with ``changes`` (by component) on top."""
+    fmu_dir = paths.default_fmu_dir() if fmu_dir is None else Path(fmu_dir)
+    out = {name: real_starts(description(paths.component_fmu(fmu_dir, name)))
+           for name in COMPONENTS}
+    for name, values in (changes or {}).items():
+        out[name].update(values)
+    return out
 
 
-def coupled_parameters(v0: float = 1.0, e: float = 5e-4, k_c: float = 60000.0,
-                       d_c: float = 91.65, v_target: float = 25.0, a_ref: float = 0.3,
-                       t_start: float = 0.0, **extra: Mapping[str, float]) -> dict[str, dict[str, float]]:
-    """Start values of a consistent coupled system (the SSD's parameter set at the defaults).
+def coupled_parameters(fmu_dir: Path | None = None, *, v0: float | None = None,
+                       e: float | None = None, k_c: float | None = None,
+                       d_c: float | None = None, **extra: Mapping[str, float],
+                       ) -> dict[str, dict[str, float]]:
+    """Start values of a consistent coupled system (the SSD's parameter set at the
+    defaults); ``v0``, ``e``, ``k_c``, ``d_c`` left out are the FMUs' own.
 
     WheelsetBogie's Theta is the wheelset alone: the drive FMU carries the motor rotor, so
-    Theta = 300 - J_m i^2 = 152.125 kg.m2 keeps the total rotating inertia of the
-    wheelset FMU's defaults. Everything starts at v0 without relative motion: motor speed
-    i v0/R, coupling twist 0 (the torque command starts at T0 = 0), setpoint from v0.
-    Further start values go by component, e.g.
-    ``coupled_parameters(TractionControl={"K_p": 500.0})``.
+    Theta = Theta_WheelsetBogie - J_m i^2 (300 - 3.5 * 6.5^2 = 152.125 kg.m2 at the
+    defaults) keeps the total rotating inertia of the wheelset FMU's defaults. Everything
+    starts at v0 without relative motion: motor speed i v0/R, coupling twist 0 (the
+    torque command starts at T0 = 0), setpoint from v0. Further start values go by
+    component, e.g. ``coupled_parameters(TractionControl={"K_p": 500.0})``.
     """
+    own = start_values(fmu_dir)
+    wb, dr, tc = own[paths.WHEELSET], own[paths.DRIVE], own[paths.CONTROL]
+    v0 = wb["v0"] if v0 is None else v0
+    J_m, gear, R = dr["J_m"], dr["i"], wb["R"]
     p = {
-        "WheelsetBogie": {"Theta": THETA_TOTAL - J_M * GEAR**2, "v0": v0, "e": e, "M": 0.0},
-        "TractionDrive": {"J_m": J_M, "i": GEAR, "k_c": k_c, "d_c": d_c,
-                          "w_m0": GEAR * v0 / R_WHEEL, "phi0": 0.0,
-                          "T_cmd": 0.0, "wheel_speed": v0 / R_WHEEL},
-        "TractionControl": {"v_start": v0, "v_target": v_target, "a_ref": a_ref,
-                            "t_start": t_start, "T0": 0.0, "v_meas": v0},
+        paths.WHEELSET: {"Theta": wb["Theta"] - J_m * gear**2, "v0": v0,
+                         "e": wb["e"] if e is None else e, "M": 0.0},
+        paths.DRIVE: {"J_m": J_m, "i": gear, "k_c": dr["k_c"] if k_c is None else k_c,
+                      "d_c": dr["d_c"] if d_c is None else d_c,
+                      "w_m0": gear * v0 / R, "phi0": 0.0, "T_cmd": 0.0, "wheel_speed": v0 / R},
+        # The setpoint's ramp is the SSD's parameter set too, at the controller's defaults.
+        paths.CONTROL: {"v_start": v0, "v_target": tc["v_target"], "a_ref": tc["a_ref"],
+                        "t_start": tc["t_start"], "T0": 0.0, "v_meas": v0},
     }
     for component, values in extra.items():
         p[component].update(values)
     return p
+
+
+def reference_parameters(params: Parameters, fmu_dir: Path | None = None) -> monolithic.Coupled:
+    """The monolithic reference's parameters for the coupled start values ``params``: the
+    FMUs' own start values with ``params`` on top."""
+    return monolithic.Coupled.from_fmu_parameters(start_values(fmu_dir, params))
 
 
 #: What ``simulate`` records by default, per component.
@@ -110,75 +136,53 @@ RECORD = {
 }
 
 
-def default_fmu_dir() -> Path:
-    """Where ``cargo xtask fmu`` puts the FMUs (and WheelsetDrive.ssp)."""
-    if os.environ.get("WHEELSET_FMU"):
-        return Path(os.environ["WHEELSET_FMU"]).resolve().parent
-    target = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-    if not target.is_absolute():
-        target = ROOT / target
-    return target / "fmu"
-
-
 class Component:
-    """One FMU instance with its variables by name."""
+    """One FMU instance of the coupled system, with its variables by name."""
 
     def __init__(self, name: str, fmu_path: Path, unzip_root: Path):
         self.name = name
-        self.md = read_model_description(str(fmu_path))
-        unzip = unzip_root / name
-        extract(str(fmu_path), unzipdir=str(unzip))
-        self.vars = {v.name: v for v in self.md.modelVariables}
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip),
-                             modelIdentifier=self.md.coSimulation.modelIdentifier,
-                             instanceName=name)
+        self.extracted = ExtractedFmu.extract(fmu_path, unzip_root / name)
+        self.fmu = self.extracted.new_slave(instance_name=name)
 
     def vr(self, name: str) -> int:
-        return self.vars[name].valueReference
+        return self.extracted.vr(name)
 
     def set_start(self, values: Mapping[str, float]) -> None:
-        for name, value in values.items():
-            var = self.vars[name]
-            if var.type == "Real":
-                self.fmu.setReal([var.valueReference], [float(value)])
-            elif var.type in ("Integer", "Enumeration"):
-                self.fmu.setInteger([var.valueReference], [int(value)])
-            else:
-                raise TypeError(f"{self.name}.{name}: type {var.type} not handled")
+        self.extracted.set_values(self.fmu, values)
 
 
 @dataclass
 class Result:
     """Time series of a coupled run: ``time`` and ``signals["Component.variable"]``."""
-    time: np.ndarray
-    signals: dict[str, np.ndarray] = field(default_factory=dict)
+    time: FloatArray
+    signals: dict[str, FloatArray] = field(default_factory=dict)
 
-    def __getitem__(self, key: str) -> np.ndarray:
+    def __getitem__(self, key: str) -> FloatArray:
         return self.time if key == "time" else self.signals[key]
 
 
 def simulate(fmu_dir: Path | str | None = None, t_stop: float = 100.0, step: float = 1e-3,
-             parameters: Mapping[str, Mapping[str, float]] | None = None,
+             parameters: Parameters | None = None,
              input_derivatives: bool = False, exchange: str = "ordered",
              record: Mapping[str, Sequence[str]] = RECORD, t_start: float = 0.0,
              tolerance: float | None = 1e-10, decimate: int = 1) -> Result:
     """Runs the coupled system from ``t_start`` to ``t_stop`` with communication step ``step``.
 
-    ``parameters`` are the start values per component (default ``coupled_parameters()``);
+    ``parameters`` are the start values per component (default ``coupled_parameters``);
     ``tolerance`` goes to every FMU's fmi2SetupExperiment (None: the FMUs' defaults).
     The recorded values are taken at every ``decimate``-th communication point, after
     the exchange (so a direct-feedthrough output belongs to the inputs just set).
     """
     if exchange not in ("ordered", "jacobi"):
         raise ValueError(f"exchange must be 'ordered' or 'jacobi', not {exchange!r}")
-    fmu_dir = Path(fmu_dir) if fmu_dir is not None else default_fmu_dir()
-    parameters = coupled_parameters() if parameters is None else parameters
-    n_steps = int(round((t_stop - t_start) / step))
+    fmu_dir = Path(fmu_dir) if fmu_dir is not None else paths.default_fmu_dir()
+    parameters = coupled_parameters(fmu_dir) if parameters is None else parameters
+    n_steps = round((t_stop - t_start) / step)
     unzip_root = Path(tempfile.mkdtemp(prefix="coupled-"))
     comps: dict[str, Component] = {}
     try:
         for name in COMPONENTS:
-            comps[name] = Component(name, fmu_dir / f"{name}.fmu", unzip_root)
+            comps[name] = Component(name, paths.component_fmu(fmu_dir, name), unzip_root)
         links = [(comps[a], comps[a].vr(av), comps[b], comps[b].vr(bv))
                  for a, av, b, bv in CONNECTIONS]
         rec = [(c, [comps[c].vr(v) for v in names], names) for c, names in record.items()]
@@ -219,7 +223,7 @@ def simulate(fmu_dir: Path | str | None = None, t_stop: float = 100.0, step: flo
         def store(j: int, t: float) -> None:
             time[j] = t
             for c, vrs, names in rec:
-                for v, value in zip(names, comps[c].fmu.getReal(vrs)):
+                for v, value in zip(names, comps[c].fmu.getReal(vrs), strict=True):
                     signals[f"{c}.{v}"][j] = value
 
         store(0, t_start)
@@ -236,10 +240,9 @@ def simulate(fmu_dir: Path | str | None = None, t_stop: float = 100.0, step: flo
         return Result(time=time[: n_steps // decimate + 1], signals=signals)
     finally:
         for c in comps.values():
-            try:
+            # Free what could be instantiated; a failed instantiate leaves nothing to free.
+            with contextlib.suppress(Exception):
                 c.fmu.freeInstance()
-            except Exception:  # noqa: BLE001 - freeing what could be instantiated
-                pass
         shutil.rmtree(unzip_root, ignore_errors=True)
 
 
@@ -247,18 +250,19 @@ def simulate(fmu_dir: Path | str | None = None, t_stop: float = 100.0, step: flo
 
 #: A softer coupling whose torsional frequency against a held axle, sqrt(k_c/J_m), is the
 #: wheelset mode's 46 rad/s (the wheel's rotation frequency at the GPE resonance), with
-#: the default coupling's damping ratio 0.1.
+#: the default coupling's damping ratio 0.1 (d_c = 0.2 sqrt(k_c J_m), J_m the drive's).
 SOFT_K_C = 7400.0
-SOFT_D_C = 0.2 * math.sqrt(SOFT_K_C * J_M)
 
 
-def scenario_cases() -> dict[str, dict[str, dict[str, float]]]:
+def scenario_cases(fmu_dir: Path | None = None) -> dict[str, dict[str, dict[str, float]]]:
     """The four runs of the scenario: default and soft coupling, each with and without GPE."""
+    J_m = start_values(fmu_dir)[paths.DRIVE]["J_m"]
+    k_c, d_c = SOFT_K_C, 0.2 * math.sqrt(SOFT_K_C * J_m)
     return {
-        "stiff coupling, e = 0.5 mm": coupled_parameters(e=5e-4),
-        "stiff coupling, e = 0": coupled_parameters(e=0.0),
-        "soft coupling, e = 0.5 mm": coupled_parameters(e=5e-4, k_c=SOFT_K_C, d_c=SOFT_D_C),
-        "soft coupling, e = 0": coupled_parameters(e=0.0, k_c=SOFT_K_C, d_c=SOFT_D_C),
+        "stiff coupling, e = 0.5 mm": coupled_parameters(fmu_dir, e=5e-4),
+        "stiff coupling, e = 0": coupled_parameters(fmu_dir, e=0.0),
+        "soft coupling, e = 0.5 mm": coupled_parameters(fmu_dir, e=5e-4, k_c=k_c, d_c=d_c),
+        "soft coupling, e = 0": coupled_parameters(fmu_dir, e=0.0, k_c=k_c, d_c=d_c),
     }
 
 
@@ -266,7 +270,7 @@ def envelope(t: np.ndarray, y: np.ndarray,
              window: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Maximum and minimum of ``y`` over consecutive windows of ``window`` seconds:
     (the windows' mean times, maxima, minima)."""
-    n = max(1, int(round(window / (t[1] - t[0]))))
+    n = max(1, round(window / (t[1] - t[0])))
     m = len(y) // n
     blocks = y[: m * n].reshape(m, n)
     return t[: m * n].reshape(m, n).mean(axis=1), blocks.max(axis=1), blocks.min(axis=1)
@@ -279,19 +283,17 @@ def scenario(fmu_dir: Path | None = None, out: Path | None = None, step: float =
     peak shaft torques and writes ``coupled_runup.png`` (and a CSV per case, every 10 ms)
     into ``out``, the picture also to ``figure`` if given.
 
-    With ``check``, each case is also integrated as one system (the monolithic reference
-    of python/tests/monolithic.py) and its peak shaft torque printed beside.
+    With ``check``, each case is also integrated as one system (the monolithic reference,
+    :mod:`wheelsetbogie.monolithic`) and its peak shaft torque printed beside.
     """
-    sys.path.insert(0, str(Path(__file__).resolve().parent / "tests"))
-    import monolithic  # eigenfrequencies of the linearised system, and the cross-check
-
-    cases = scenario_cases()
-    results, summary = {}, {}
+    cases = scenario_cases(fmu_dir)
+    results: dict[str, Result] = {}
+    summary: dict[str, dict[str, float]] = {}
     for name, params in cases.items():
         r = simulate(fmu_dir, t_stop=t_stop, step=step, parameters=params,
-                     input_derivatives=True, decimate=max(1, int(round(2e-3 / step))))
+                     input_derivatives=True, decimate=max(1, round(2e-3 / step)))
         results[name] = r
-        p = monolithic.Coupled.from_fmu_parameters(params)
+        p = reference_parameters(params, fmu_dir)
         tc, v1 = r["TractionDrive.shaft_torque"], r["WheelsetBogie.v1"]
         late = r.time > 5.0  # after the start transient of the speed loop
         j = int(np.argmax(np.where(late, tc, -np.inf)))
@@ -312,12 +314,16 @@ def scenario(fmu_dir: Path | None = None, out: Path | None = None, step: float =
             "peak_M": float(np.max(r["TractionDrive.M"][late])),
             "peak_F": float(np.max(r["WheelsetBogie.F"][late])),
             "mode_1": float(modes[0]), "mode_2": float(modes[1]),
+            # the speeds at which the wheel's rotation meets each mode
+            "v_mode_1": p.R * float(modes[0]), "v_mode_2": p.R * float(modes[1]),
         }
         if check:
             ref = monolithic.simulate(p, r.time, rtol=1e-10)
             summary[name]["peak_shaft_torque_monolithic"] = float(
                 np.max(ref["TractionDrive.shaft_torque"][late]))
-    print(f"Run-up 0..{t_stop:g} s, setpoint 1 -> 25 m/s at 0.3 m/s2 (reached at 80 s), "
+    ramp_of = reference_parameters(next(iter(cases.values())), fmu_dir)
+    print(f"Run-up 0..{t_stop:g} s, setpoint {ramp_of.v_start:g} -> {ramp_of.v_target:g} m/s at "
+          f"{ramp_of.a_ref:g} m/s2 (reached at {ramp_of.t_reach:g} s), "
           f"H = {step * 1e3:g} ms, input derivatives (first-order hold), fmpy master")
     print("modes: undamped frequencies of the linearised wheelset + drive; v_res = R x mode; "
           "amplitudes: half the swing within 0.5 s, on the ramp")
@@ -328,7 +334,7 @@ def scenario(fmu_dir: Path | None = None, out: Path | None = None, step: float =
     for name, s in summary.items():
         mono = s.get("peak_shaft_torque_monolithic", float("nan"))
         print(f"{name:27s} {s['mode_1']:6.2f} {s['mode_2']:7.2f} "
-              f"{R_WHEEL * s['mode_1']:5.2f} {R_WHEEL * s['mode_2']:6.2f} {s['peak_shaft_torque']:9.1f} "
+              f"{s['v_mode_1']:5.2f} {s['v_mode_2']:6.2f} {s['peak_shaft_torque']:9.1f} "
               f"{s['v_peak']:6.2f} {mono:12.1f} {s['min_shaft_torque']:8.1f} "
               f"{s['amp_shaft_torque']:9.1f} {s['v_amp_shaft_torque']:6.2f} {s['amp_x'] * 1e3:12.3f} "
               f"{s['v_amp_x']:6.2f} {s['peak_M']:7.0f} {s['peak_F'] / 1e3:11.2f}")
@@ -336,7 +342,8 @@ def scenario(fmu_dir: Path | None = None, out: Path | None = None, step: float =
     for coupling in ("stiff", "soft"):
         a, b = summary[f"{coupling} coupling, e = 0.5 mm"], summary[f"{coupling} coupling, e = 0"]
         print(f"{coupling} coupling: GPE raises the peak shaft torque from {b['peak_shaft_torque']:.1f} "
-              f"to {a['peak_shaft_torque']:.1f} N.m (x {a['peak_shaft_torque'] / b['peak_shaft_torque']:.2f}); "
+              f"to {a['peak_shaft_torque']:.1f} N.m "
+              f"(x {a['peak_shaft_torque'] / b['peak_shaft_torque']:.2f}); "
               f"oscillation {a['amp_shaft_torque']:.1f} N.m at {a['v_amp_shaft_torque']:.2f} m/s")
     if out is not None:
         out = Path(out)
@@ -344,8 +351,8 @@ def scenario(fmu_dir: Path | None = None, out: Path | None = None, step: float =
         plot_scenario(results, summary, out / "coupled_runup.png")
         for name, r in results.items():
             slug = name.replace(" coupling, e = ", "_e").replace(" mm", "mm").replace(".", "p")
-            cols = ["time"] + list(r.signals)
-            every = max(1, int(round(0.01 / (r.time[1] - r.time[0]))))
+            cols = ["time", *list(r.signals)]
+            every = max(1, round(0.01 / (r.time[1] - r.time[0])))
             np.savetxt(out / f"coupled_{slug}.csv",
                        np.column_stack([r[c][::every] for c in cols]),
                        delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
@@ -386,9 +393,9 @@ def plot_scenario(results: Mapping[str, Result], summary: Mapping[str, Mapping[s
     for ax in axes:
         for name, s in summary.items():
             if name.endswith("e = 0.5 mm"):
-                for w in (s["mode_1"], s["mode_2"]):
-                    if R_WHEEL * w < 26:
-                        ax.axvline(R_WHEEL * w, color=colours[name], lw=0.6, ls=":")
+                for v_mode in (s["v_mode_1"], s["v_mode_2"]):
+                    if v_mode < 26:
+                        ax.axvline(v_mode, color=colours[name], lw=0.6, ls=":")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("shaft torque T_c, motor side [N.m]\n(band: min..max over 0.5 s)")
     axes[1].set_ylabel("relative displacement x [mm]")
@@ -427,13 +434,10 @@ def convergence(fmu_dir: Path | None = None, steps: Sequence[float] = CONVERGENC
     (DOP853, rtol 1e-12) is accurate far below the smallest error. Returns
     {scheme: {"H": [...], "error": {signal: [...]}, "order": {signal: [...]}}}.
     """
-    sys.path.insert(0, str(Path(__file__).resolve().parent / "tests"))
-    import monolithic
-
-    params = coupled_parameters(v0=CONVERGENCE_V0)
-    p = monolithic.Coupled.from_fmu_parameters(params)
+    params = coupled_parameters(fmu_dir, v0=CONVERGENCE_V0)
+    p = reference_parameters(params, fmu_dir)
     h_min = min(steps)
-    n = int(round(CONVERGENCE_T / h_min))
+    n = round(CONVERGENCE_T / h_min)
     ref = monolithic.simulate(p, np.arange(n + 1) * h_min, rtol=1e-12)
     if ref["limits_active"].any():
         raise RuntimeError("a controller limit acts in the convergence window")
@@ -443,12 +447,15 @@ def convergence(fmu_dir: Path | None = None, steps: Sequence[float] = CONVERGENC
         for h in steps:
             r = simulate(fmu_dir, t_stop=CONVERGENCE_T, step=h, parameters=params,
                          tolerance=1e-12, **SCHEMES[scheme])
-            stride = int(round(h / h_min))
+            stride = round(h / h_min)
             for s in CONVERGENCE_SIGNALS:
                 y_ref = ref[s][::stride]
                 errors[s].append(float(np.max(np.abs(r[s] - y_ref)) / np.ptp(ref[s])))
-        orders = {s: [math.log(e0 / e1) / math.log(h0 / h1) for e0, e1, h0, h1 in
-                      zip(errors[s], errors[s][1:], steps, steps[1:])] for s in CONVERGENCE_SIGNALS}
+        # observed order between successive steps
+        orders = {s: [math.log(e0 / e1) / math.log(h0 / h1)
+                      for (e0, e1), (h0, h1) in zip(itertools.pairwise(errors[s]),
+                                                    itertools.pairwise(steps), strict=True)]
+                  for s in CONVERGENCE_SIGNALS}
         table[scheme] = {"H": list(steps), "error": errors, "order": orders}
     if verbose:
         print_convergence(table)
@@ -479,7 +486,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="directory with WheelsetBogie.fmu, TractionDrive.fmu, TractionControl.fmu")
     ap.add_argument("--scenario", action="store_true", help="run-up through the resonance")
     ap.add_argument("--convergence", action="store_true", help="error against H, both schemes")
-    ap.add_argument("--out", type=Path, default=ROOT / "results" / "coupled",
+    ap.add_argument("--out", type=Path, default=paths.REPO_ROOT / "results" / "coupled",
                     help="where --scenario writes coupled_runup.png and CSV (default results/coupled/)")
     ap.add_argument("--figure", type=Path, default=None,
                     help="also write the scenario's picture here (the README's: "

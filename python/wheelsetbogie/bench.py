@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Benchmark of the WheelsetBogie FMU against what a Python user would write instead.
 
 ``cargo xtask bench`` first runs the Rust ``bench`` binary (the built library loaded
@@ -6,7 +5,7 @@ through the FMI C ABI, every solver at several tolerances), which writes its fig
 a TSV file and the reference solution (x at the communication points of the
 DefaultExperiment, exact solver at rtol 1e-13) to a binary file. This script then
 
-* solves the same equations (physics.md section 1, state (x1, v1, x, x')) with scipy's
+* solves the same equations (the FMU documentation's model equations, state (x1, v1, x, x')) with scipy's
   ``solve_ivp`` (DOP853 and LSODA) at several tolerances, output at the same
   communication points, and measures the error in x against the same reference;
 * times one ``fmi2DoStep`` at H = 1 ms through fmpy's ``FMU2Slave`` against fmpy's
@@ -18,7 +17,7 @@ targets. Figures are printed only, never asserted.
 
 Usage::
 
-    python python/bench.py --fmu WheelsetBogie.fmu --fmu-results fmu.tsv --reference ref.f64
+    python -m wheelsetbogie.bench --fmu WheelsetBogie.fmu --fmu-results fmu.tsv --reference ref.f64
 
 Without ``--reference`` the reference is computed through fmpy (rtol 1e-13); without
 ``--fmu-results`` the table has no rows for the C ABI runs.
@@ -42,6 +41,8 @@ import numpy as np
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from scipy.integrate import solve_ivp
+
+from .fmu import real_starts
 
 #: Tolerances tried for scipy (rtol; atol = rtol times each state's natural scale).
 SCIPY_TOLERANCES = [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]
@@ -74,18 +75,11 @@ class Row:
     max_error_x: float
 
 
-def start_values(md) -> dict[str, float]:
-    """Start values of the Real parameters and inputs, by name."""
-    return {v.name: float(v.start) for v in md.modelVariables
-            if v.type == "Real" and v.start is not None
-            and v.causality in ("parameter", "input")}
-
-
 def communication_points(md) -> np.ndarray:
     """start + i*stepSize, i = 0..n, of the DefaultExperiment."""
     ex = md.defaultExperiment
     t0, t1, h = float(ex.startTime or 0.0), float(ex.stopTime), float(ex.stepSize)
-    n = int(round((t1 - t0) / h))
+    n = round((t1 - t0) / h)
     return t0 + np.arange(n + 1) * h
 
 
@@ -94,7 +88,7 @@ def make_rhs(p: dict[str, float]):
 
     x1'' = (s x + k x' - c v1|v1|)/m1,
     x2'' = (-s x - k x' + (m2 e/R^2) v2^2 cos(x2/R) + M/R)/m2*, m2* = m2 + Theta/R^2,
-    with x = x2 - x1, v2 = v1 + x' (physics.md section 1); written the way a Python
+    with x = x2 - x1, v2 = v1 + x' (the FMU documentation's model equations); written the way a Python
     user would: plain floats and math.cos, constants hoisted out of the function.
     """
     m1, s, k, c, R = p["m1"], p["s"], p["k"], p["c"], p["R"]
@@ -262,7 +256,7 @@ def main(argv: list[str] | None = None) -> None:
 
     md = read_model_description(str(args.fmu))
     times = communication_points(md)
-    p = start_values(md)
+    p = real_starts(md)
     if args.reference is not None:
         reference = np.fromfile(args.reference, dtype="<f8")
     else:

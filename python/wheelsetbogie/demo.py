@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Simulate the WheelsetBogie FMU and write the engineer's report on the resonance.
 
 The default experiment (0..100 s) accelerates the bogie from 1 m/s through the
@@ -7,7 +6,7 @@ the natural frequency omega of the relative motion between wheelset and bogie fr
 
 Usage::
 
-    python python/demo.py --fmu target/fmu/WheelsetBogie.fmu --out results [--docs docs]
+    python -m wheelsetbogie.demo --fmu target/fmu/WheelsetBogie.fmu --out results [--docs docs]
 
 writes into ``OUT``
 
@@ -36,9 +35,7 @@ copied there too.
 The solvers are the items of the FMU's ``Solver`` enumeration; an approximate solver
 that the FMU does not offer, or that fails, is skipped with a note.
 
-If ``--fmu`` is not given, the FMU is taken from ``$WHEELSET_FMU``, else from
-``$CARGO_TARGET_DIR/fmu/WheelsetBogie.fmu``, else from
-``<repo>/target/fmu/WheelsetBogie.fmu`` (built by ``cargo xtask fmu``).
+If ``--fmu`` is not given, the FMU is :func:`wheelsetbogie.paths.default_fmu_path`.
 """
 
 from __future__ import annotations
@@ -46,7 +43,6 @@ from __future__ import annotations
 import argparse
 import html
 import math
-import os
 import shutil
 import sys
 import tempfile
@@ -57,17 +53,16 @@ import matplotlib
 
 matplotlib.use("Agg")  # file output only, no display needed
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
-from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d  # noqa: E402
-from scipy.signal import hilbert  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from fmpy import extract, read_model_description, simulate_fmu
+from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
+from scipy.signal import hilbert
 
-# Formula (17) and the contact-force amplitude: the study's, in the package beside.
-from wheelsetbogie.formula17 import ModelConstants  # noqa: E402
+from .fmu import fit_harmonic, output_names, real_starts
+from .formula17 import ModelConstants
+from .paths import FMU_NAME, default_fmu_path
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-FMU_NAME = "WheelsetBogie.fmu"
 MS_TO_KMH = 3.6
 
 CSV_NAME = "default_experiment.csv"
@@ -106,41 +101,12 @@ def colour(solver: str) -> str:
     return COLOURS.get(solver, "tab:purple")
 
 
-def default_fmu_path() -> Path:
-    """Return where the FMU is expected when no path is given explicitly.
-
-    ``$WHEELSET_FMU`` wins; otherwise the FMU built by ``cargo xtask fmu`` under
-    ``$CARGO_TARGET_DIR`` (relative paths are taken relative to the repository
-    root), or under ``<repo>/target``.
-    """
-    explicit = os.environ.get("WHEELSET_FMU")
-    if explicit:
-        return Path(explicit)
-    target_dir = os.environ.get("CARGO_TARGET_DIR")
-    base = Path(target_dir) if target_dir else Path("target")
-    if not base.is_absolute():
-        base = REPO_ROOT / base
-    return base / "fmu" / FMU_NAME
-
-
-def output_names(model_description) -> list[str]:
-    """Names of the FMU's output variables, in model-description order."""
-    return [v.name for v in model_description.modelVariables if v.causality == "output"]
-
-
 def solver_items(model_description) -> list[tuple[str, int]]:
     """(name, value) of the items of the FMU's ``Solver`` enumeration, in declared order."""
     for t in model_description.typeDefinitions:
         if t.name == "Solver":
             return [(item.name, int(item.value)) for item in t.items]
     return []
-
-
-def start_values(model_description) -> dict[str, float]:
-    """Start values of the Real parameters and inputs (SI), by name."""
-    return {v.name: float(v.start) for v in model_description.modelVariables
-            if v.type == "Real" and v.start is not None
-            and v.causality in ("parameter", "input")}
 
 
 def simulate_default_experiment(fmu_path: Path, solver: int | None = None,
@@ -170,7 +136,7 @@ def simulate_default_experiment(fmu_path: Path, solver: int | None = None,
         stop_time=float(experiment.stopTime),
         output_interval=float(experiment.stepSize),
         start_values={} if solver is None else {"solver": solver},
-        output=output_names(md) + ["omega", "v_res"],
+        output=[*output_names(md), "omega", "v_res"],
     )
     return md, result
 
@@ -197,8 +163,8 @@ def oscillation_envelope(x: np.ndarray, dt: float, period: float) -> tuple[np.nd
         raise ValueError("dt and period must be positive")
     # The moving average over the number of samples closest to one period cancels the
     # oscillation best; the max/min window spans at least one full period.
-    mean_window = max(1, int(round(period / dt)))
-    window = max(3, int(math.ceil(period / dt)) + 1)
+    mean_window = max(1, round(period / dt))
+    window = max(3, math.ceil(period / dt) + 1)
     slow_mean = uniform_filter1d(x, size=mean_window, mode="nearest")
     oscillation = x - slow_mean
     upper = maximum_filter1d(oscillation, size=window, mode="nearest")
@@ -283,7 +249,7 @@ def summarize(result: np.ndarray, dt: float) -> tuple[Summary, Envelope]:
 
 def write_csv(path: Path, result: np.ndarray, columns: list[str]) -> None:
     """Write ``time`` and ``columns`` of ``result`` as CSV with full double precision."""
-    names = ["time"] + columns
+    names = ["time", *columns]
     table = np.column_stack([result[name] for name in names])
     np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
 
@@ -295,7 +261,7 @@ def smooth_amplitude(x: np.ndarray, slow_mean: np.ndarray, dt: float, period: fl
     over three more periods first: a one-period moving average leaves a ripple when the
     period is not a whole number of samples. (The transform is not local, so differences
     between two such amplitudes are not compared: see :func:`harmonic_amplitude`.)"""
-    n = max(1, int(round(period / dt)))
+    n = max(1, round(period / dt))
     mean = uniform_filter1d(slow_mean, size=3 * n, mode="nearest")
     amplitude = np.abs(hilbert(np.asarray(x, dtype=float) - mean))
     return uniform_filter1d(amplitude, size=n, mode="nearest")
@@ -314,7 +280,7 @@ def plot(path: Path, result: np.ndarray, summary: Summary, envelope: Envelope) -
     # The drawn envelope: the analytic-signal amplitude against a speed smoothed over a
     # few periods, so that the line neither jitters with the sampling nor doubles back.
     dt, period = float(result["time"][1] - result["time"][0]), 2.0 * math.pi / summary.omega
-    n3 = 3 * max(1, int(round(period / dt)))
+    n3 = 3 * max(1, round(period / dt))
     mean_line = uniform_filter1d(slow_mean, size=n3, mode="nearest")
     smooth = smooth_amplitude(result["x"], mean_line, dt, period)
     line_kmh = uniform_filter1d(slow_kmh, size=n3, mode="nearest")
@@ -399,7 +365,7 @@ def run_solvers(fmu_dir: Path, md, dt: float, period: float,
             continue
         try:
             _, result = simulate_default_experiment(fmu_dir, value, md)
-        except Exception as err:  # noqa: BLE001 - any failure of one solver is a note
+        except Exception as err:
             notes.append(f"solver '{name}' failed ({err}): skipped")
             continue
         slow_mean, amplitude = oscillation_envelope(result["x"], dt, period)
@@ -441,7 +407,7 @@ def plot_passage(path: Path, runs: list[SolverRun], v_res: float, t_res: float) 
                              constrained_layout=True, squeeze=False)
     fig.suptitle("Vibration form through the resonance passage: x(t) by solver "
                  "(paper's Fig. 2: exact, Fig. 3: perturbation)")
-    for ax, run in zip(axes[:, 0], runs):
+    for ax, run in zip(axes[:, 0], runs, strict=True):
         r = run.result
         ax.plot(r["time"], r["x"] * 1e3, lw=0.5, color=colour(run.name), label=f"x, solver {run.name}")
         ax.set_ylabel("x [mm]")
@@ -522,13 +488,13 @@ def plot_errors(path: Path, runs: list[SolverRun], exact: SolverRun, period: flo
     fig, (ax_x, ax_a) = plt.subplots(2, 1, sharex=True, figsize=(11, 8), constrained_layout=True)
     fig.suptitle("Error of the approximate solvers against the exact solver, default experiment")
     t = exact.result["time"]
-    window = max(3, int(math.ceil(period / dt)) + 1)
+    window = max(3, math.ceil(period / dt) + 1)
     floor = 1e-9  # mm: below what the plot shows
     # The amplitude at the wheel's rotation frequency, fitted over a sliding window
     # (AMPLITUDE_WINDOW), from the end of the start transient on.
     # Shown where the window lies wholly inside the record: half a window in from both ends.
     computed = np.flatnonzero(t > START_TRANSIENT)
-    fit_window = max(3, int(round(AMPLITUDE_WINDOW / dt)))
+    fit_window = max(3, round(AMPLITUDE_WINDOW / dt))
     half = fit_window // 2
     inner = computed[half:-half]
 
@@ -574,15 +540,6 @@ class ConstantSpeedPoint:
     e: float
     x_amplitude: float
     F_amplitude: float
-
-
-def fit_harmonic(t: np.ndarray, phase: np.ndarray, y: np.ndarray) -> float:
-    """Amplitude of the harmonic of ``y`` at ``phase``: least squares on
-    [1, t, cos(phase), sin(phase)] (the linear term takes up a slow drift)."""
-    tc = t - t.mean()
-    basis = np.column_stack([np.ones_like(t), tc, np.cos(phase), np.sin(phase)])
-    coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
-    return float(math.hypot(coef[2], coef[3]))
 
 
 def constant_speed_run(fmu_dir: Path, model: ModelConstants, speed: float,
@@ -726,10 +683,11 @@ def plot_allowed_gpe(path: Path, model: ModelConstants, gpe: AllowedGpe, v_res: 
                label=f"FMU default e = {model.p['e'] * 1e3:g} mm")
     # The exact model's allowed e at the worst speeds: linear in e, so limit/amplitude
     # of a run at e_allowed, times e_allowed.
-    for pt, (limit, amplitude, c) in ((pt, choice) for pt in gpe.checks for choice in (
-            (gpe.x_limit, pt.x_amplitude, "tab:blue"), (gpe.F_limit, pt.F_amplitude, "tab:green"))):
-        ax.plot(pt.speed * MS_TO_KMH, pt.e * limit / amplitude * 1e3, "o", mfc="none", mec=c,
-                mew=1.5, ms=9)
+    for pt in gpe.checks:
+        for limit, amplitude, c in ((gpe.x_limit, pt.x_amplitude, "tab:blue"),
+                                    (gpe.F_limit, pt.F_amplitude, "tab:green")):
+            ax.plot(pt.speed * MS_TO_KMH, pt.e * limit / amplitude * 1e3, "o", mfc="none", mec=c,
+                    mew=1.5, ms=9)
     if gpe.checks:
         ax.plot([], [], "o", mfc="none", mec="k", ms=9,
                 label="exact solver at the worst speeds (held there, e scaled to the limit)")
@@ -864,7 +822,7 @@ def main(argv: list[str] | None = None) -> Summary:
         exact = SolverRun("exact", result, envelope.slow_mean, envelope.amplitude)
         others = run_solvers(fmu_dir, md, dt, period, notes)
 
-        model = ModelConstants(start_values(md))
+        model = ModelConstants(real_starts(md))
         v_max = max(1.5 * summary.v_res, float(np.max(result["v1"])))
         points = [constant_speed_run(fmu_dir, model, f * summary.v_res)
                   for f in CONSTANT_SPEED_FRACTIONS]
@@ -876,7 +834,7 @@ def main(argv: list[str] | None = None) -> Summary:
     csv_path, png_path = out / CSV_NAME, out / PNG_NAME
     write_csv(csv_path, result, output_names(md))
     plot(png_path, result, summary, envelope)
-    runs = [exact] + others
+    runs = [exact, *others]
     t_res = resonance_time(exact, summary.v_res)
     plot_passage(out / PASSAGE_PNG, runs, summary.v_res, t_res)
     plot_zoom(out / ZOOM_PNG, runs, summary.peak_time)

@@ -1,7 +1,7 @@
 """Monolithic reference of the coupled system: wheelset + drive + controller as ONE ODE
 system, integrated by scipy's solve_ivp (DOP853, tight tolerance). Written from the
-equations (physics.md section 1, the FMUs' documented model equations), independently of
-the FMUs' code and of python/coupled.py.
+equations (the FMUs' documented model equations), independently of the FMUs' code and
+of the co-simulation master :mod:`wheelsetbogie.coupled`, whose reference it is.
 
 State y = (x1, v1, x, x_dot, w_m, phi, z, T):
 
@@ -21,7 +21,9 @@ The setpoint's corners (t_start, t_reach) end an integration piece each.
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -30,40 +32,45 @@ from scipy.integrate import solve_ivp
 
 @dataclass(frozen=True)
 class Coupled:
-    # wheelset (WheelsetBogie), Theta without the motor rotor
-    m1: float = 10000.0
-    m2: float = 1500.0
-    Theta: float = 300.0 - 3.5 * 6.5**2
-    R: float = 0.43
-    s: float = 5e6
-    k: float = 1e4
-    c: float = 1.0
-    e: float = 5e-4
-    v0: float = 1.0
+    """The parameters of the coupled system (SI units), by the FMUs' variable names;
+    Theta is the wheelset's alone (the drive carries the motor rotor)."""
+
+    # wheelset (WheelsetBogie)
+    m1: float
+    m2: float
+    Theta: float
+    R: float
+    s: float
+    k: float
+    c: float
+    e: float
+    v0: float
     # drive (TractionDrive)
-    J_m: float = 3.5
-    i: float = 6.5
-    k_c: float = 60000.0
-    d_c: float = 91.65
+    J_m: float
+    i: float
+    k_c: float
+    d_c: float
     # controller (TractionControl)
-    v_start: float = 1.0
-    v_target: float = 25.0
-    a_ref: float = 0.3
-    t_start: float = 0.0
-    K_p: float = 870.0
-    T_i: float = 4.0
-    T_t: float = 2.0
-    T_max: float = 800.0
-    T_min: float = -800.0
-    dTdt_max: float = 870.0
-    tau: float = 0.05
-    T0: float = 0.0
+    v_start: float
+    v_target: float
+    a_ref: float
+    t_start: float
+    K_p: float
+    T_i: float
+    T_t: float
+    T_max: float
+    T_min: float
+    dTdt_max: float
+    tau: float
+    T0: float
 
     @classmethod
-    def from_fmu_parameters(cls, p: dict[str, dict[str, float]]) -> "Coupled":
-        """From start values per component (the form python/coupled.py uses)."""
+    def from_fmu_parameters(cls, p: Mapping[str, Mapping[str, float]]) -> Coupled:
+        """From every component's start values (the form of
+        :func:`wheelsetbogie.coupled.start_values`); the wheelset's phi0 (wheel angle) is
+        not the drive's phi0 (twist), and neither is a field: both start at 0 here."""
         names = {f.name for f in fields(cls)}
-        merged = {}
+        merged: dict[str, float] = {}
         for values in p.values():
             merged.update({k: v for k, v in values.items() if k in names})
         return cls(**merged)
@@ -122,8 +129,8 @@ def simulate(p: Coupled, times: np.ndarray, rtol: float = 1e-12) -> dict[str, np
     out = np.empty((len(times), 8))
     out[0] = y
     corners = [c for c in (p.t_start, p.t_reach) if times[0] < c < times[-1]]
-    edges = [t] + corners + [float(times[-1])]
-    for a, b in zip(edges[:-1], edges[1:]):
+    edges = [t, *corners, float(times[-1])]
+    for a, b in itertools.pairwise(edges):
         inside = (times > a) & (times <= b)
         te = times[inside]
         if len(te) == 0 or te[-1] != b:
@@ -138,11 +145,11 @@ def simulate(p: Coupled, times: np.ndarray, rtol: float = 1e-12) -> dict[str, np
 
 
 def outputs(p: Coupled, times: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
-    x1, v1, x, xd, w_m, phi, z, T = y.T
+    _x1, v1, x, xd, w_m, phi, _z, T = y.T
     v2 = v1 + xd
     w_w = v2 / p.R
     Tc = p.k_c * phi + p.d_c * (w_m - p.i * w_w)
-    rates = np.array([p.rhs(t, yy) for t, yy in zip(times, y)])
+    rates = np.array([p.rhs(t, yy) for t, yy in zip(times, y, strict=True)])
     a2 = rates[:, 1] + rates[:, 3]
     M = p.i * Tc
     return {
@@ -153,7 +160,7 @@ def outputs(p: Coupled, times: np.ndarray, y: np.ndarray) -> dict[str, np.ndarra
         "TractionDrive.M": M, "TractionDrive.shaft_torque": Tc, "TractionDrive.motor_speed": w_m,
         "TractionControl.T_cmd": T,
         "TractionControl.v_set": np.array([p.v_set(t) for t in times]),
-        "limits_active": np.array([p.limits_active(t, yy) for t, yy in zip(times, y)]),
+        "limits_active": np.array([p.limits_active(t, yy) for t, yy in zip(times, y, strict=True)]),
     }
 
 
