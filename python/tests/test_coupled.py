@@ -124,10 +124,11 @@ def test_the_ssp_parameter_set_reaches_the_fmus_in_both_masters(runup: dict[str,
 
 
 def relative_deviation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.max(np.abs(a - b), axis=0) / np.ptp(b, axis=0)
+    deviation: np.ndarray = np.max(np.abs(a - b), axis=0) / np.ptp(b, axis=0)
+    return deviation
 
 
-def test_runup_passes_the_resonance(runup):
+def test_runup_passes_the_resonance(runup: dict[str, Any]) -> None:
     r = runup["fmpy_result"]
     v1, x = r["WheelsetBogie.v1"], r["WheelsetBogie.x"]
     assert v1[-1] == pytest.approx(25.0, abs=0.05)
@@ -158,7 +159,8 @@ def test_libcosim_and_ecos_agree(runup: dict[str, Any]) -> None:
 
 # -- against the monolithic reference ---------------------------------------------------------
 
-def test_runup_with_input_derivatives_matches_the_monolithic_reference(coupled_dir, runup):
+def test_runup_with_input_derivatives_matches_the_monolithic_reference(coupled_dir: Path, runup: dict[str,
+                                                                       Any]) -> None:
     """The whole run-up, second-order scheme at H = 1 ms: the peak shaft torque within
     0.1 %, every signal within 1 % of its range; the held scheme (what libcosim and ecos
     run) is off by its first-order coupling error, several percent in x at resonance."""
@@ -182,24 +184,26 @@ def test_runup_with_input_derivatives_matches_the_monolithic_reference(coupled_d
 
 
 @pytest.fixture(scope="module")
-def convergence_table(coupled_dir):
+def convergence_table(coupled_dir: Path) -> coupled.ConvergenceTable:
     return coupled.convergence(coupled_dir, verbose=True)
 
 
-def fitted_order(t: dict, signal: str) -> float:
+def fitted_order(t: coupled.SchemeErrors, signal: str) -> float:
     """Least-squares slope of log(error) against log(H) over the finest three H."""
     h, e = np.log(t["H"][-3:]), np.log(t["error"][signal][-3:])
     return float(np.polyfit(h, e, 1)[0])
 
 
 @pytest.mark.parametrize("signal", coupled.CONVERGENCE_SIGNALS)
-def test_coupling_error_is_first_order_with_inputs_held(convergence_table, signal):
+def test_coupling_error_is_first_order_with_inputs_held(convergence_table: coupled.ConvergenceTable,
+                                                        signal: str) -> None:
     order = fitted_order(convergence_table["inputs held"], signal)
     assert 0.85 < order < 1.15, order
 
 
 @pytest.mark.parametrize("signal", coupled.CONVERGENCE_SIGNALS)
-def test_coupling_error_is_second_order_with_input_derivatives(convergence_table, signal):
+def test_coupling_error_is_second_order_with_input_derivatives(convergence_table: coupled.ConvergenceTable,
+                                                               signal: str) -> None:
     t = convergence_table["input derivatives"]
     order = fitted_order(t, signal)
     assert 1.85 < order < 2.2, order
@@ -208,7 +212,7 @@ def test_coupling_error_is_second_order_with_input_derivatives(convergence_table
     assert all(a < b / 10 for a, b in zip(t["error"][signal], held, strict=True))
 
 
-def test_derivatives_need_the_ordered_exchange(convergence_table):
+def test_derivatives_need_the_ordered_exchange(convergence_table: coupled.ConvergenceTable) -> None:
     """With the partners' output derivatives read before the drive's input is updated
     (the one-pass exchange of libcosim/ecos), the drive's dM/dt misses -i^2 d_c dw_w/dt:
     the scheme falls back to first order."""

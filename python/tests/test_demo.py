@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 import math
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -13,7 +15,7 @@ from wheelsetbogie.fmu import fit_harmonic, real_starts
 from wheelsetbogie.formula17 import ModelConstants
 
 
-def test_oscillation_envelope_of_a_synthetic_signal():
+def test_oscillation_envelope_of_a_synthetic_signal() -> None:
     dt, period = 0.005, 2 * math.pi / 45.84
     t = np.arange(0.0, 10.0, dt)
     true_amplitude = 2e-3 * np.exp(-(((t - 5.0) / 1.5) ** 2))
@@ -28,12 +30,13 @@ def test_oscillation_envelope_of_a_synthetic_signal():
     assert np.max(x) > 2.5e-3  # the raw maximum includes the offset, the envelope does not
 
 
-def test_oscillation_envelope_rejects_bad_arguments():
+def test_oscillation_envelope_rejects_bad_arguments() -> None:
     with pytest.raises(ValueError):
         demo.oscillation_envelope(np.zeros(10), 0.0, 1.0)
 
 
-def test_demo_end_to_end(fmu_path, model_description, tmp_path, capsys):
+def test_demo_end_to_end(fmu_path: Path, model_description: Any, tmp_path: Path,
+                         capsys: pytest.CaptureFixture[str]) -> None:
     summary = demo.main(["--fmu", str(fmu_path), "--out", str(tmp_path / "out")])
     printed = capsys.readouterr().out
 
@@ -66,7 +69,7 @@ def test_demo_end_to_end(fmu_path, model_description, tmp_path, capsys):
 # -- the report: pictures, page, resonance curve and allowed GPE ------------------------
 
 
-def test_demo_writes_the_report(fmu_path, tmp_path, capsys):
+def test_demo_writes_the_report(fmu_path: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out, docs = tmp_path / "out", tmp_path / "docs"
     demo.main(["--fmu", str(fmu_path), "--out", str(out), "--docs", str(docs)])
     printed = capsys.readouterr().out
@@ -90,7 +93,9 @@ def test_demo_writes_the_report(fmu_path, tmp_path, capsys):
     assert len(printed.strip().splitlines()) <= 25  # one screen
 
 
-def test_demo_skips_missing_and_failing_solvers(fmu_path, tmp_path, capsys, monkeypatch):
+def test_demo_skips_missing_and_failing_solvers(fmu_path: Path, tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str],
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
     # An FMU without the approximate solvers, and one whose solver item is refused.
     monkeypatch.setattr(demo, "solver_items", lambda md: [("exact", 1), ("bogus", 99)])
     demo.main(["--fmu", str(fmu_path), "--out", str(tmp_path)])
@@ -102,10 +107,10 @@ def test_demo_skips_missing_and_failing_solvers(fmu_path, tmp_path, capsys, monk
     assert "solver_errors.png" not in (tmp_path / demo.HTML_NAME).read_text()
 
 
-def test_formula_17_and_the_allowed_gpe(model_description, fmu_dir):
+def test_formula_17_and_the_allowed_gpe(model_description: Any, fmu_dir: Path) -> None:
     model = ModelConstants(real_starts(model_description))
     v_res = model.p["R"] * math.sqrt(model.omega_sq)
-    # physics.md section 4: the (17) amplitude peaks near v_res at 2.62 mm; linear in e.
+    # The (17) amplitude peaks near v_res at 2.62 mm (the FMU documentation's figure); linear in e.
     assert float(model.x_amplitude(v_res)) == pytest.approx(2.62e-3, rel=2e-3)
     assert float(model.x_amplitude(v_res, e=1e-4)) == pytest.approx(
         float(model.x_amplitude(v_res)) / 5, rel=1e-12)
@@ -121,7 +126,7 @@ def test_formula_17_and_the_allowed_gpe(model_description, fmu_dir):
     assert pt.speed == pytest.approx(gpe.v_worst_F, rel=1e-3)
 
 
-def test_crests_and_harmonic_fit_of_synthetic_signals():
+def test_crests_and_harmonic_fit_of_synthetic_signals() -> None:
     dt, period = 0.005, 2 * math.pi / 45.84
     t = np.arange(0.0, 5.0, dt)
     x = 0.3 + 1.5 * np.cos(2 * math.pi * t / period + 0.7)

@@ -5,6 +5,8 @@ and reset."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -20,6 +22,7 @@ from fmu_helpers import (
     time_grid,
 )
 from wheelsetbogie import demo
+from wheelsetbogie.fmu import ExtractedFmu
 from wheelsetbogie.formula17 import ModelConstants
 
 DT = 0.005
@@ -29,11 +32,11 @@ DT = 0.005
 # Static checks of the FMU archive and its model description
 # ---------------------------------------------------------------------------------------
 
-def test_validate_fmu_reports_no_problems(fmu_path):
+def test_validate_fmu_reports_no_problems(fmu_path: Path) -> None:
     assert validate_fmu(str(fmu_path)) == []
 
 
-def test_interface_contract(model_description):
+def test_interface_contract(model_description: Any) -> None:
     md = model_description
     assert md.fmiVersion == "2.0"
     cs = md.coSimulation
@@ -79,7 +82,7 @@ def test_interface_contract(model_description):
 # Calculated parameters and initial values
 # ---------------------------------------------------------------------------------------
 
-def test_calculated_parameters_default(fmu):
+def test_calculated_parameters_default(fmu: ExtractedFmu) -> None:
     with fmu.started() as slave:
         got = dict(zip(CALCULATED_PARAMETERS, fmu.get(slave, CALCULATED_PARAMETERS), strict=True))
     expected = ModelConstants(PARAMETER_START).calculated_parameters()
@@ -94,7 +97,7 @@ def test_calculated_parameters_default(fmu):
     assert got["v_res"] == pytest.approx(PARAMETER_START["R"] * got["omega"], rel=1e-15)
 
 
-def test_calculated_parameters_follow_parameters(fmu):
+def test_calculated_parameters_follow_parameters(fmu: ExtractedFmu) -> None:
     changed = {"m1": 20000.0, "m2": 1200.0, "Theta": 500.0, "R": 0.5, "s": 4e6, "k": 2e4,
                "c": 2.0, "e": 1e-3}
     with fmu.started(changed) as slave:
@@ -106,7 +109,7 @@ def test_calculated_parameters_follow_parameters(fmu):
         assert got[name] != pytest.approx(default[name], rel=1e-3), name
 
 
-def test_initial_outputs_follow_initial_conditions(fmu):
+def test_initial_outputs_follow_initial_conditions(fmu: ExtractedFmu) -> None:
     init = {"v0": 3.0, "x0": 1e-3, "xdot0": 0.02, "phi0": 0.5}
     with fmu.started(init) as slave:
         got = dict(zip(OUTPUTS, fmu.get(slave, OUTPUTS), strict=True))
@@ -128,7 +131,7 @@ def test_initial_outputs_follow_initial_conditions(fmu):
 # ---------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def default_run(fmu_path, fmu):
+def default_run(fmu_path: Path, fmu: ExtractedFmu) -> tuple[Any, dict[str, float]]:
     """simulate_fmu with the DefaultExperiment (output interval = stepSize), plus the
     calculated parameters of the default parameter set."""
     result = simulate_fmu(str(fmu_path), output_interval=DT)
@@ -137,7 +140,7 @@ def default_run(fmu_path, fmu):
     return result, calculated
 
 
-def test_default_experiment_time_grid_and_finite_outputs(default_run):
+def test_default_experiment_time_grid_and_finite_outputs(default_run: tuple[Any, dict[str, float]]) -> None:
     result, _ = default_run
     t = result["time"]
     assert len(t) == 20001
@@ -148,7 +151,7 @@ def test_default_experiment_time_grid_and_finite_outputs(default_run):
         assert np.all(np.isfinite(result[name])), name
 
 
-def test_default_experiment_kinematic_identities(default_run):
+def test_default_experiment_kinematic_identities(default_run: tuple[Any, dict[str, float]]) -> None:
     result, calculated = default_run
     R = PARAMETER_START["R"]
     np.testing.assert_allclose(result["x"], result["x2"] - result["x1"], rtol=0, atol=1e-10)
@@ -157,7 +160,7 @@ def test_default_experiment_kinematic_identities(default_run):
     assert calculated["v_res"] == pytest.approx(R * calculated["omega"], rel=1e-15)
 
 
-def test_default_experiment_velocities_are_derivatives(default_run):
+def test_default_experiment_velocities_are_derivatives(default_run: tuple[Any, dict[str, float]]) -> None:
     """Central differences of the positions agree with the velocity outputs."""
     result, _ = default_run
     t = result["time"]
@@ -171,7 +174,7 @@ def test_default_experiment_velocities_are_derivatives(default_run):
         assert error < tol, f"d{pos}/dt differs from {vel} by up to {error:.3e} (> {tol:.3e})"
 
 
-def test_default_experiment_accelerates_through_resonance(default_run):
+def test_default_experiment_accelerates_through_resonance(default_run: tuple[Any, dict[str, float]]) -> None:
     result, calculated = default_run
     t, v1 = result["time"], result["v1"]
     v_res = calculated["v_res"]
@@ -183,7 +186,7 @@ def test_default_experiment_accelerates_through_resonance(default_run):
     assert 60.0 < t_res < 90.0, f"v_res reached at t = {t_res} s, expected around 75 s"
 
 
-def test_default_experiment_oscillation_amplitude(default_run):
+def test_default_experiment_oscillation_amplitude(default_run: tuple[Any, dict[str, float]]) -> None:
     result, calculated = default_run
     omega, v_res = calculated["omega"], calculated["v_res"]
     period = 2 * math.pi / omega
@@ -203,7 +206,7 @@ def test_default_experiment_oscillation_amplitude(default_run):
     assert np.max(np.abs(result["x"])) > peak
 
 
-def test_default_experiment_contact_force(default_run):
+def test_default_experiment_contact_force(default_run: tuple[Any, dict[str, float]]) -> None:
     result, _ = default_run
     t, F, v2 = result["time"], result["F"], result["v2"]
     p = PARAMETER_START
@@ -222,7 +225,7 @@ def test_default_experiment_contact_force(default_run):
 # FMI state machine, GUID check, inputs and parameters
 # ---------------------------------------------------------------------------------------
 
-def test_wrong_guid_is_refused(fmu, model_description):
+def test_wrong_guid_is_refused(fmu: ExtractedFmu, model_description: Any) -> None:
     guid = model_description.guid
     i = next(i for i, ch in enumerate(guid) if ch in "0123456789abcdefABCDEF")
     wrong = guid[:i] + ("1" if guid[i] != "1" else "2") + guid[i + 1:]
@@ -238,7 +241,7 @@ def test_wrong_guid_is_refused(fmu, model_description):
     slave.freeInstance()
 
 
-def test_do_step_before_initialization_is_refused(fmu):
+def test_do_step_before_initialization_is_refused(fmu: ExtractedFmu) -> None:
     slave = fmu.instantiate()
     try:
         slave.setupExperiment(startTime=0.0)
@@ -248,7 +251,7 @@ def test_do_step_before_initialization_is_refused(fmu):
         slave.freeInstance()
 
 
-def test_solver_can_be_set_to_exact(fmu):
+def test_solver_can_be_set_to_exact(fmu: ExtractedFmu) -> None:
     times = time_grid(0.0, 5.0, DT)
     with fmu.started({"solver": 1}) as slave:
         assert slave.getInteger([fmu.vr("solver")]) == [1]
@@ -259,7 +262,7 @@ def test_solver_can_be_set_to_exact(fmu):
     assert_bit_identical(explicit, default, "solver=1 vs default")
 
 
-def test_invalid_solver_is_refused(fmu):
+def test_invalid_solver_is_refused(fmu: ExtractedFmu) -> None:
     slave = fmu.instantiate()
     try:
         slave.setupExperiment(startTime=0.0)
@@ -271,7 +274,7 @@ def test_invalid_solver_is_refused(fmu):
         slave.freeInstance()
 
 
-def test_contact_force_depends_directly_on_torque(fmu):
+def test_contact_force_depends_directly_on_torque(fmu: ExtractedFmu) -> None:
     """F = M/R - Theta*x2''/R^2 with x2'' = (M/R - ...)/(m2 + Theta/R^2): changing M
     changes F at once, by dM*m2/(R*(m2 + Theta/R^2)), without a step."""
     p = PARAMETER_START
@@ -288,7 +291,7 @@ def test_contact_force_depends_directly_on_torque(fmu):
     assert F_back == pytest.approx(F_before, rel=1e-12)
 
 
-def test_input_torque_drives_the_bogie(fmu):
+def test_input_torque_drives_the_bogie(fmu: ExtractedFmu) -> None:
     times = time_grid(0.0, 10.0, DT)
     with fmu.started() as slave:
         default = fmu.run(slave, times, ["v1"])[-1, 0]
@@ -305,7 +308,7 @@ def test_input_torque_drives_the_bogie(fmu):
 T_SAVE, T_END = 50.0, 60.0
 
 
-def test_get_and_set_fmu_state_is_bit_identical(fmu):
+def test_get_and_set_fmu_state_is_bit_identical(fmu: ExtractedFmu) -> None:
     head = time_grid(0.0, T_SAVE, DT)
     tail = time_grid(T_SAVE, T_END, DT)
     with fmu.started() as slave:
@@ -321,7 +324,7 @@ def test_get_and_set_fmu_state_is_bit_identical(fmu):
     assert_bit_identical(second, first, "50..60 s after setFMUstate")
 
 
-def test_serialized_fmu_state_round_trip_is_bit_identical(fmu):
+def test_serialized_fmu_state_round_trip_is_bit_identical(fmu: ExtractedFmu) -> None:
     head = time_grid(0.0, T_SAVE, DT)
     tail = time_grid(T_SAVE, T_END, DT)
     with fmu.started() as slave:
@@ -350,7 +353,7 @@ def test_serialized_fmu_state_round_trip_is_bit_identical(fmu):
     assert_bit_identical(third, first, "50..60 s in another instance")
 
 
-def test_deserializing_a_truncated_state_is_refused(fmu):
+def test_deserializing_a_truncated_state_is_refused(fmu: ExtractedFmu) -> None:
     with fmu.started() as slave:
         fmu.run(slave, time_grid(0.0, 1.0, DT))
         state = slave.getFMUstate()
@@ -360,7 +363,7 @@ def test_deserializing_a_truncated_state_is_refused(fmu):
             slave.deSerializeFMUstate(blob[: len(blob) // 2])
 
 
-def test_reset_restores_start_values_and_rerun_is_bit_identical(fmu):
+def test_reset_restores_start_values_and_rerun_is_bit_identical(fmu: ExtractedFmu) -> None:
     times = time_grid(0.0, 10.0, DT)
     with fmu.started() as slave:
         reference = fmu.run(slave, times, OUTPUTS)

@@ -49,7 +49,7 @@ def slave(partner_paths: dict[str, Path], tmp_path: Path) -> Iterator[SlaveFacto
         s.freeInstance()
 
 
-def start(s, start_time: float = 0.0) -> None:
+def start(s: Any, start_time: float = 0.0) -> None:
     s.setupExperiment(startTime=start_time)
     s.enterInitializationMode()
     s.exitInitializationMode()
@@ -61,12 +61,12 @@ def start(s, start_time: float = 0.0) -> None:
 
 
 @pytest.mark.parametrize("name", PARTNERS)
-def test_validate_fmu_reports_no_problems(partner_paths, name):
+def test_validate_fmu_reports_no_problems(partner_paths: dict[str, Path], name: str) -> None:
     assert validate_fmu(str(partner_paths[name])) == []
 
 
 @pytest.mark.parametrize("name", PARTNERS)
-def test_coupling_capabilities_are_declared(partner_paths, name):
+def test_coupling_capabilities_are_declared(partner_paths: dict[str, Path], name: str) -> None:
     md = read_model_description(str(partner_paths[name]))
     cs = md.coSimulation
     assert cs.modelIdentifier == name
@@ -77,12 +77,12 @@ def test_coupling_capabilities_are_declared(partner_paths, name):
     assert md.defaultExperiment is not None
 
 
-def test_guids_differ_between_the_three_fmus(partner_paths, fmu_path):
+def test_guids_differ_between_the_three_fmus(partner_paths: dict[str, Path], fmu_path: Path) -> None:
     guids = {read_model_description(str(p)).guid for p in [fmu_path, *partner_paths.values()]}
     assert len(guids) == 3
 
 
-def test_model_structure_declares_the_drive_feedthrough(partner_paths):
+def test_model_structure_declares_the_drive_feedthrough(partner_paths: dict[str, Path]) -> None:
     md = read_model_description(str(partner_paths["TractionDrive"]))
     deps = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs}
     assert deps == {"M": ["wheel_speed"], "motor_speed": [], "shaft_torque": ["wheel_speed"]}
@@ -96,7 +96,7 @@ def test_model_structure_declares_the_drive_feedthrough(partner_paths):
 # ---------------------------------------------------------------------------------------
 
 
-def test_drive_default_experiment_runs_at_rest(partner_paths):
+def test_drive_default_experiment_runs_at_rest(partner_paths: dict[str, Path]) -> None:
     r = simulate_fmu(str(partner_paths["TractionDrive"]))
     assert r["time"][-1] == pytest.approx(2.0)
     # Defaults: no torque, motor at i times the wheel speed: nothing moves.
@@ -104,7 +104,7 @@ def test_drive_default_experiment_runs_at_rest(partner_paths):
     assert np.allclose(r["motor_speed"], I_GEAR * W0, rtol=0, atol=1e-12)
 
 
-def test_drive_torque_step_settles_at_i_times_the_command(partner_paths):
+def test_drive_torque_step_settles_at_i_times_the_command(partner_paths: dict[str, Path]) -> None:
     r = simulate_fmu(
         str(partner_paths["TractionDrive"]),
         start_values={"T_cmd": 500.0},
@@ -115,7 +115,7 @@ def test_drive_torque_step_settles_at_i_times_the_command(partner_paths):
     assert r["motor_speed"][-1] == pytest.approx(I_GEAR * W0, abs=1e-6)
 
 
-def test_drive_wheel_ramp_through_input_derivatives(slave):
+def test_drive_wheel_ramp_through_input_derivatives(slave: SlaveFactory) -> None:
     """A scripted master hands the input's slope to the FMU (fmi2SetRealInputDerivatives):
     with the wheel accelerating at a the coupling carries -J_m*i*a once the transient has
     died out; held inputs (a staircase) leave an error. (fmpy 0.3.32's own
@@ -133,13 +133,13 @@ def test_drive_wheel_ramp_through_input_derivatives(slave):
             if with_rates:
                 s.setRealInputDerivatives([vr["wheel_speed"]], [1], [a])
             s.doStep(t, h)
-        return abs(s.getReal([vr["shaft_torque"]])[0] - want)
+        return float(abs(s.getReal([vr["shaft_torque"]])[0] - want))
 
     err_ramp, err_held = run(True), run(False)
     assert err_ramp < 1e-6 and err_held > 1e3 * err_ramp, (err_ramp, err_held)
 
 
-def test_control_default_experiment_saturates_with_bounded_rate(partner_paths):
+def test_control_default_experiment_saturates_with_bounded_rate(partner_paths: dict[str, Path]) -> None:
     r = simulate_fmu(str(partner_paths["TractionControl"]))
     t, torque, v_set = r["time"], r["T_cmd"], r["v_set"]
     assert t[-1] == pytest.approx(100.0)
@@ -156,7 +156,7 @@ def test_control_default_experiment_saturates_with_bounded_rate(partner_paths):
 # ---------------------------------------------------------------------------------------
 
 
-def richardson(s, outs, t, dt):
+def richardson(s: Any, outs: list[int], t: float, dt: float) -> list[float]:
     """d(outs)/dt at t from steps of dt and dt/2 (the state restored after each), with
     the O(dt) error of the forward difference extrapolated away."""
     y0 = s.getReal(outs)
@@ -171,7 +171,7 @@ def richardson(s, outs, t, dt):
     return [2 * (b - a) / (dt / 2) - (c - a) / dt for a, c, b in zip(y0, ys[0], ys[1], strict=True)]
 
 
-def test_drive_derivative_functions(slave):
+def test_drive_derivative_functions(slave: SlaveFactory) -> None:
     s, vr = slave("TractionDrive")
     start(s)
     s.setReal([vr["T_cmd"], vr["wheel_speed"]], [500.0, W0 + 0.5])
@@ -200,7 +200,7 @@ def test_drive_derivative_functions(slave):
         s.getRealOutputDerivatives([vr["M"]], [2])
 
 
-def test_control_derivative_functions(slave):
+def test_control_derivative_functions(slave: SlaveFactory) -> None:
     s, vr = slave("TractionControl")
     start(s)
     s.setReal([vr["v_meas"]], [0.99])
@@ -219,7 +219,7 @@ def test_control_derivative_functions(slave):
         s.setRealInputDerivatives([vr["v_meas"]], [2], [1.0])
 
 
-def test_control_setpoint_follows_the_start_time(slave):
+def test_control_setpoint_follows_the_start_time(slave: SlaveFactory) -> None:
     s, vr = slave("TractionControl")
     s.setupExperiment(startTime=10.0)
     s.enterInitializationMode()
@@ -230,7 +230,7 @@ def test_control_setpoint_follows_the_start_time(slave):
 
 
 @pytest.mark.parametrize("name", PARTNERS)
-def test_serialized_state_round_trip_is_bit_identical(slave, name):
+def test_serialized_state_round_trip_is_bit_identical(slave: SlaveFactory, name: str) -> None:
     s, vr = slave(name)
     start(s)
     outs = [v for n, v in vr.items() if n in ("M", "motor_speed", "shaft_torque", "T_cmd", "v_set")]
@@ -241,7 +241,7 @@ def test_serialized_state_round_trip_is_bit_identical(slave, name):
     data = s.serializeFMUstate(state)
     s.freeFMUstate(state)
 
-    def run():
+    def run() -> np.ndarray:
         out = []
         for k in range(10, 30):
             s.doStep(k * h, h)

@@ -7,12 +7,15 @@ phase; the resonance outputs are formula (17) at the fundamental speed."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from fmpy import simulate_fmu
 from fmu_helpers import CALCULATED_PARAMETERS, OUTPUTS, PARAMETER_START
 from wheelsetbogie import demo
+from wheelsetbogie.fmu import ExtractedFmu
 from wheelsetbogie.formula17 import ModelConstants
 
 DT = 0.005
@@ -20,7 +23,7 @@ SOLVERS = {1: "exact", 2: "perturbation", 3: "steadyState", 4: "perturbationCorr
 
 
 @pytest.fixture(scope="module")
-def runs(fmu_path):
+def runs(fmu_path: Path) -> dict[int, Any]:
     """The default experiment under every solver."""
     return {
         item: simulate_fmu(str(fmu_path), output_interval=DT, start_values={"solver": item},
@@ -29,13 +32,13 @@ def runs(fmu_path):
     }
 
 
-def test_the_enumeration_lists_the_four_solvers(model_description):
+def test_the_enumeration_lists_the_four_solvers(model_description: Any) -> None:
     solver = next(v for v in model_description.modelVariables if v.name == "solver")
     assert {int(i.value): i.name for i in solver.declaredType.items} == SOLVERS
 
 
 @pytest.mark.parametrize("item", sorted(SOLVERS))
-def test_each_solver_runs_the_default_experiment(runs, item):
+def test_each_solver_runs_the_default_experiment(runs: dict[int, Any], item: int) -> None:
     r = runs[item]
     assert len(r) == 20001
     assert r["time"][-1] == pytest.approx(100.0, abs=1e-9)
@@ -45,7 +48,7 @@ def test_each_solver_runs_the_default_experiment(runs, item):
     assert r["v1"][-1] == pytest.approx(runs[1]["v1"][-1], rel=1e-3)
 
 
-def test_switching_solver_changes_the_motion_and_nothing_else(fmu):
+def test_switching_solver_changes_the_motion_and_nothing_else(fmu: ExtractedFmu) -> None:
     values = {}
     for item in SOLVERS:
         with fmu.started({"solver": item}) as slave:
@@ -60,7 +63,7 @@ def test_switching_solver_changes_the_motion_and_nothing_else(fmu):
             assert not np.array_equal(values[item][2], values[1][2]), SOLVERS[item]
 
 
-def test_resonance_outputs_are_formula_17_at_the_fundamental_speed(runs):
+def test_resonance_outputs_are_formula_17_at_the_fundamental_speed(runs: dict[int, Any]) -> None:
     model = ModelConstants(PARAMETER_START)
     for item, r in runs.items():
         a_x, a_f = model.x_amplitude(r["v_fund"]), model.force_amplitude(r["v_fund"])
@@ -68,7 +71,7 @@ def test_resonance_outputs_are_formula_17_at_the_fundamental_speed(runs):
         np.testing.assert_allclose(r["F_amplitude"], a_f, rtol=1e-12, err_msg=SOLVERS[item])
 
 
-def test_approximate_solvers_against_exact(runs, fmu):
+def test_approximate_solvers_against_exact(runs: dict[int, Any], fmu: ExtractedFmu) -> None:
     """The envelope of x agrees for every solver; the time signal of the first-order
     series drifts in phase after the resonance, the corrected one stays
     within 1 % of the peak amplitude."""
@@ -89,7 +92,7 @@ def test_approximate_solvers_against_exact(runs, fmu):
     assert errors["perturbation"] > 10 * errors["perturbationCorrected"]
 
 
-def test_steady_state_follows_the_torque_directly(fmu):
+def test_steady_state_follows_the_torque_directly(fmu: ExtractedFmu) -> None:
     """Under steadyState the quasi-static offset a/omega1^2 follows M at once (hence
     the declared dependencies of every motion output on M); under exact x does not."""
     for item, moves in ((3, True), (1, False)):

@@ -11,12 +11,13 @@ import subprocess
 import sys
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 from wheelsetbogie import demo, study, tolerance
-from wheelsetbogie.fmu import real_starts
+from wheelsetbogie.fmu import ExtractedFmu, real_starts
 from wheelsetbogie.formula17 import ModelConstants
 from wheelsetbogie.vehicle import Limits, Tolerance
 
@@ -26,9 +27,10 @@ KMH = 3.6
 
 
 @pytest.fixture(scope="module")
-def studies(fmu_path, tmp_path_factory):
+def studies(fmu_path: Path, tmp_path_factory: pytest.TempPathFactory,
+            ) -> dict[str, tuple[study.StudyResult, Path]]:
     """Each vehicle file of the repository's studied once: (result, printed, out dir)."""
-    def run(name: str):
+    def run(name: str) -> tuple[study.StudyResult, Path]:
         out = tmp_path_factory.mktemp(name)
         result = study.main(["--vehicle", str(VEHICLES / f"{name}.toml"), "--fmu", str(fmu_path),
                              "--out", str(out)])
@@ -36,7 +38,8 @@ def studies(fmu_path, tmp_path_factory):
     return {name: run(name) for name in ("default", "coach", "tram")}
 
 
-def test_default_vehicle_equals_the_demo(studies, model_description):
+def test_default_vehicle_equals_the_demo(studies: dict[str, tuple[study.StudyResult, Path]],
+                                         model_description: Any) -> None:
     result, out = studies["default"]
     model = ModelConstants(real_starts(model_description))
     gpe = demo.allowed_gpe(model, 1e-3, 2e3, (0.0, 90.0 / KMH))
@@ -53,7 +56,8 @@ def test_default_vehicle_equals_the_demo(studies, model_description):
     assert data["allowed_e_m"] == result.gpe.e_allowed and data["limiting"] == "F"
 
 
-def fmu_peak(fmu, params, name: str, lo: float, hi: float) -> tuple[float, float]:
+def fmu_peak(fmu: ExtractedFmu, params: dict[str, float], name: str, lo: float, hi: float) -> tuple[float,
+             float]:
     """The largest FMU output ``name`` (x_amplitude or F_amplitude) over speeds lo..hi,
     each read right after initializing the FMU held at that speed: a grid, then a
     bounded scalar search around its best point. Returns (peak, speed)."""
@@ -81,7 +85,8 @@ def fmu_peak(fmu, params, name: str, lo: float, hi: float) -> tuple[float, float
 
 
 @pytest.mark.parametrize("name", ["coach", "tram"])
-def test_vehicle_equals_a_direct_computation_through_the_fmu(studies, fmu, name):
+def test_vehicle_equals_a_direct_computation_through_the_fmu(studies: dict[str, tuple[study.StudyResult,
+                                                             Path]], fmu: ExtractedFmu, name: str) -> None:
     result, out = studies[name]
     v = result.vehicle
     lo, hi = v.limits.speed_range
@@ -106,7 +111,8 @@ def test_vehicle_equals_a_direct_computation_through_the_fmu(studies, fmu, name)
     assert (out / f"design_map_{v.maps[0].x}_{v.maps[0].y}.png").is_file()
 
 
-def test_the_coach_and_the_tram_are_what_their_files_say(studies):
+def test_the_coach_and_the_tram_are_what_their_files_say(studies: dict[str, tuple[study.StudyResult,
+                                                         Path]]) -> None:
     coach, _ = studies["coach"]
     tram, _ = studies["tram"]
     assert 135 < coach.v_res * KMH < 145
@@ -116,7 +122,8 @@ def test_the_coach_and_the_tram_are_what_their_files_say(studies):
     assert lo < tram.v_res < hi
 
 
-def test_summary_first_line_and_json(studies, capsys):
+def test_summary_first_line_and_json(studies: dict[str, tuple[study.StudyResult, Path]],
+                                     capsys: pytest.CaptureFixture[str]) -> None:
     result, out = studies["coach"]
     line = study.summary_lines(result)[0]
     assert re.fullmatch(r"Allowed GPE over 0\.\.160 km/h: e <= \d+\.\d{4} mm, set by the limit on [Fx]",
@@ -129,7 +136,8 @@ def test_summary_first_line_and_json(studies, capsys):
     assert data["tolerance"]["exceed_any"]["ci95_low"] <= data["tolerance"]["exceed_any"]["share"]
 
 
-def test_resonance_above_the_top_speed_states_its_margin(fmu_path, tmp_path, capsys):
+def test_resonance_above_the_top_speed_states_its_margin(fmu_path: Path, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "slow.toml"
     path.write_text(textwrap.dedent("""\
         name = "slow coach"
@@ -161,7 +169,7 @@ LIMITS = Limits(1e-3, 2e3, (0.0, 25.0))
     Tolerance("normal", 0.3e-4, 1.0e-4, 20_000, 7),  # mostly folded at e = 0
     Tolerance("uniform", 0.0, 2.0e-4, 20_000, 3),
 ])
-def test_monte_carlo_share_matches_the_closed_form(model_description, tol):
+def test_monte_carlo_share_matches_the_closed_form(model_description: Any, tol: Tolerance) -> None:
     params = {k: v for k, v in real_starts(model_description).items()
               if k in ("m1", "m2", "Theta", "R", "s", "k", "c", "e")}
     gpe = study.allowed_gpe(params, LIMITS)
@@ -176,7 +184,7 @@ def test_monte_carlo_share_matches_the_closed_form(model_description, tol):
     assert not mc.exceed_any.low <= 1.1 * p <= mc.exceed_any.high
 
 
-def test_wilson_interval_covers_95_percent():
+def test_wilson_interval_covers_95_percent() -> None:
     rng = np.random.default_rng(5)
     p, n = 0.03, 2000
     counts = rng.binomial(n, p, 4000)
@@ -241,7 +249,8 @@ BAD = {
 
 
 @pytest.mark.parametrize("case", sorted(BAD))
-def test_bad_vehicle_file_is_refused(case, fmu_path, tmp_path, capsys):
+def test_bad_vehicle_file_is_refused(case: str, fmu_path: Path, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
     text, message = BAD[case]
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -255,7 +264,7 @@ def test_bad_vehicle_file_is_refused(case, fmu_path, tmp_path, capsys):
     assert not out.exists()  # nothing written
 
 
-def test_exit_status_2_from_the_command_line(fmu_path, tmp_path):
+def test_exit_status_2_from_the_command_line(fmu_path: Path, tmp_path: Path) -> None:
     path = tmp_path / "bad.toml"
     path.write_text(GOOD.replace("[0.0, 90.0]", "[50.0, 20.0]"))
     done = subprocess.run([sys.executable, "-m", "wheelsetbogie.study", "--vehicle", str(path),

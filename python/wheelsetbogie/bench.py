@@ -34,8 +34,10 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from fmpy import extract, read_model_description, simulate_fmu
@@ -46,7 +48,7 @@ from .fmu import real_starts
 
 #: Tolerances tried for scipy (rtol; atol = rtol times each state's natural scale).
 SCIPY_TOLERANCES = [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]
-#: The accuracy target of the issue: max |error in x| over the run [m].
+#: The accuracy target: max |error in x| over the run [m].
 TARGET_ERROR = 1e-9
 #: Target wall time of the default experiment [s].
 TARGET_TIME = 10e-3
@@ -75,7 +77,7 @@ class Row:
     max_error_x: float
 
 
-def communication_points(md) -> np.ndarray:
+def communication_points(md: Any) -> np.ndarray:
     """start + i*stepSize, i = 0..n, of the DefaultExperiment."""
     ex = md.defaultExperiment
     t0, t1, h = float(ex.startTime or 0.0), float(ex.stopTime), float(ex.stepSize)
@@ -83,13 +85,13 @@ def communication_points(md) -> np.ndarray:
     return t0 + np.arange(n + 1) * h
 
 
-def make_rhs(p: dict[str, float]):
+def make_rhs(p: dict[str, float]) -> Callable[[float, Sequence[float]], list[float]]:
     """The exact equations of motion with F eliminated, state y = (x1, v1, x, x').
 
     x1'' = (s x + k x' - c v1|v1|)/m1,
     x2'' = (-s x - k x' + (m2 e/R^2) v2^2 cos(x2/R) + M/R)/m2*, m2* = m2 + Theta/R^2,
-    with x = x2 - x1, v2 = v1 + x' (the FMU documentation's model equations); written the way a Python
-    user would: plain floats and math.cos, constants hoisted out of the function.
+    with x = x2 - x1, v2 = v1 + x' (the FMU documentation's model equations); written the way
+    a Python user would: plain floats and math.cos, constants hoisted out of the function.
     """
     m1, s, k, c, R = p["m1"], p["s"], p["k"], p["c"], p["R"]
     m2_eff = p["m2"] + p["Theta"] / R**2
@@ -97,7 +99,7 @@ def make_rhs(p: dict[str, float]):
     torque = p["M"] / R
     cos = math.cos
 
-    def rhs(_t, y):
+    def rhs(_t: float, y: Sequence[float]) -> list[float]:
         x1, v1, x, xd = y
         v2 = v1 + xd
         coupling = s * x + k * xd
@@ -121,10 +123,12 @@ def state_scales(p: dict[str, float]) -> np.ndarray:
     return np.array([p["R"], p["R"] * omega, 1e-3, 1e-3 * omega])
 
 
-def time_scipy(method: str, rtol: float, p, times: np.ndarray, reference: np.ndarray) -> Row:
+def time_scipy(method: str, rtol: float, p: dict[str, float], times: np.ndarray,
+               reference: np.ndarray) -> Row:
     """solve_ivp over the DefaultExperiment with output at ``times``; median wall time."""
     rhs, y0, atol = make_rhs(p), initial_state(p), rtol * state_scales(p)
-    durations, spent = [], 0.0
+    durations: list[float] = []
+    spent = 0.0
     while not durations or (spent < REPEAT_BUDGET and len(durations) < 5):
         t = time.perf_counter()
         sol = solve_ivp(rhs, (times[0], times[-1]), y0, method=method, t_eval=times,
@@ -174,7 +178,7 @@ def compile_noop(directory: Path) -> ctypes.CDLL | None:
     return ctypes.CDLL(str(lib))
 
 
-def per_step_through_fmpy(fmu: Path, md) -> tuple[float, float | None]:
+def per_step_through_fmpy(fmu: Path, md: Any) -> tuple[float, float | None]:
     """Seconds per FMU2Slave.doStep at H = 1 ms, and per the same call ending in a no-op.
 
     The no-op replaces the ctypes function behind fmi2DoStep in fmpy's function table, so
@@ -211,7 +215,8 @@ def per_step_through_fmpy(fmu: Path, md) -> tuple[float, float | None]:
             real = slave._functions["fmi2DoStep"]
             noop = lib.noop
             noop.argtypes, noop.restype = real.argtypes, real.restype
-            noop.argnames = real.argnames
+            # fmpy's own attribute on its function pointers, read when it logs a call
+            noop.argnames = real.argnames  # type: ignore[attr-defined]
             slave._functions["fmi2DoStep"] = noop
             noop_step = per_call()
             slave._functions["fmi2DoStep"] = real
@@ -264,7 +269,9 @@ def main(argv: list[str] | None = None) -> None:
     if reference.shape != times.shape:
         raise SystemExit(f"reference has {reference.size} values, expected {times.size}")
 
-    rows, abi_step, notes = ([], None, [])
+    rows: list[Row] = []
+    abi_step: float | None = None
+    notes: list[str] = []
     if args.fmu_results is not None:
         rows, abi_step, notes = read_fmu_results(args.fmu_results)
     for method in ("DOP853", "LSODA"):

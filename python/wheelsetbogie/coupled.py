@@ -57,6 +57,7 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -197,7 +198,7 @@ def simulate(fmu_dir: Path | str | None = None, t_stop: float = 100.0, step: flo
             else:
                 values = [src.fmu.getReal([svr]) for src, svr, _, _ in links]
                 rates = ([src.fmu.getRealOutputDerivatives([svr], [1]) for src, svr, _, _ in links]
-                         if with_derivatives else None)
+                         if with_derivatives else [])
                 for k, (_, _, dst, dvr) in enumerate(links):
                     dst.fmu.setReal([dvr], values[k])
                     if with_derivatives:
@@ -418,21 +419,34 @@ CONVERGENCE_V0, CONVERGENCE_T = 19.0, 1.0
 CONVERGENCE_STEPS = (2e-3, 1e-3, 5e-4, 2.5e-4)
 CONVERGENCE_SIGNALS = ("WheelsetBogie.x", "WheelsetBogie.v1", "TractionDrive.shaft_torque",
                        "TractionDrive.motor_speed", "TractionControl.T_cmd")
+#: scheme -> (input derivatives, exchange), the arguments of :func:`simulate`.
 SCHEMES = {
-    "inputs held": dict(input_derivatives=False, exchange="ordered"),
-    "input derivatives": dict(input_derivatives=True, exchange="ordered"),
-    "input derivatives, jacobi exchange": dict(input_derivatives=True, exchange="jacobi"),
+    "inputs held": (False, "ordered"),
+    "input derivatives": (True, "ordered"),
+    "input derivatives, jacobi exchange": (True, "jacobi"),
 }
 
 
+class SchemeErrors(TypedDict):
+    """The coupling error of one scheme: the steps H, and per signal the errors at each H
+    and the observed orders between successive H."""
+
+    H: list[float]
+    error: dict[str, list[float]]
+    order: dict[str, list[float]]
+
+
+#: scheme -> its errors.
+ConvergenceTable = dict[str, SchemeErrors]
+
+
 def convergence(fmu_dir: Path | None = None, steps: Sequence[float] = CONVERGENCE_STEPS,
-                schemes: Sequence[str] = tuple(SCHEMES), verbose: bool = True) -> dict:
+                schemes: Sequence[str] = tuple(SCHEMES), verbose: bool = True) -> ConvergenceTable:
     """Coupling error against the monolithic reference for each scheme and H.
 
     The error of a signal is max over the communication points of |y - y_ref|, relative to
     the range of y_ref over the window; the FMUs run at tolerance 1e-12 and the reference
-    (DOP853, rtol 1e-12) is accurate far below the smallest error. Returns
-    {scheme: {"H": [...], "error": {signal: [...]}, "order": {signal: [...]}}}.
+    (DOP853, rtol 1e-12) is accurate far below the smallest error.
     """
     params = coupled_parameters(fmu_dir, v0=CONVERGENCE_V0)
     p = reference_parameters(params, fmu_dir)
@@ -441,12 +455,13 @@ def convergence(fmu_dir: Path | None = None, steps: Sequence[float] = CONVERGENC
     ref = monolithic.simulate(p, np.arange(n + 1) * h_min, rtol=1e-12)
     if ref["limits_active"].any():
         raise RuntimeError("a controller limit acts in the convergence window")
-    table = {}
+    table: ConvergenceTable = {}
     for scheme in schemes:
-        errors = {s: [] for s in CONVERGENCE_SIGNALS}
+        derivatives, exchange = SCHEMES[scheme]
+        errors: dict[str, list[float]] = {s: [] for s in CONVERGENCE_SIGNALS}
         for h in steps:
             r = simulate(fmu_dir, t_stop=CONVERGENCE_T, step=h, parameters=params,
-                         tolerance=1e-12, **SCHEMES[scheme])
+                         input_derivatives=derivatives, exchange=exchange, tolerance=1e-12)
             stride = round(h / h_min)
             for s in CONVERGENCE_SIGNALS:
                 y_ref = ref[s][::stride]
@@ -462,7 +477,7 @@ def convergence(fmu_dir: Path | None = None, steps: Sequence[float] = CONVERGENC
     return table
 
 
-def print_convergence(table: Mapping) -> None:
+def print_convergence(table: ConvergenceTable) -> None:
     short = [s.split(".")[1] for s in CONVERGENCE_SIGNALS]
     print(f"Coupling error against the monolithic reference (scipy DOP853, rtol 1e-12), "
           f"window 0..{CONVERGENCE_T:g} s from v0 = {CONVERGENCE_V0:g} m/s (e = 0.5 mm, GPE "

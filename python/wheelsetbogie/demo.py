@@ -46,8 +46,10 @@ import math
 import shutil
 import sys
 import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -60,7 +62,7 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 from scipy.signal import hilbert
 
 from .fmu import fit_harmonic, output_names, real_starts
-from .formula17 import ModelConstants
+from .formula17 import FloatArray, ModelConstants
 from .paths import FMU_NAME, default_fmu_path
 
 MS_TO_KMH = 3.6
@@ -101,7 +103,7 @@ def colour(solver: str) -> str:
     return COLOURS.get(solver, "tab:purple")
 
 
-def solver_items(model_description) -> list[tuple[str, int]]:
+def solver_items(model_description: Any) -> list[tuple[str, int]]:
     """(name, value) of the items of the FMU's ``Solver`` enumeration, in declared order."""
     for t in model_description.typeDefinitions:
         if t.name == "Solver":
@@ -110,7 +112,7 @@ def solver_items(model_description) -> list[tuple[str, int]]:
 
 
 def simulate_default_experiment(fmu_path: Path, solver: int | None = None,
-                                model_description=None):
+                                model_description: Any = None) -> tuple[Any, Any]:
     """Run the FMU's DefaultExperiment with fmpy, optionally with another solver.
 
     The output interval (and thus the communication step) is the DefaultExperiment's
@@ -264,7 +266,8 @@ def smooth_amplitude(x: np.ndarray, slow_mean: np.ndarray, dt: float, period: fl
     n = max(1, round(period / dt))
     mean = uniform_filter1d(slow_mean, size=3 * n, mode="nearest")
     amplitude = np.abs(hilbert(np.asarray(x, dtype=float) - mean))
-    return uniform_filter1d(amplitude, size=n, mode="nearest")
+    smooth: FloatArray = uniform_filter1d(amplitude, size=n, mode="nearest")
+    return smooth
 
 
 def plot(path: Path, result: np.ndarray, summary: Summary, envelope: Envelope) -> None:
@@ -348,7 +351,7 @@ class SolverAccuracy:
                 f"(t = {self.max_error_time:5.1f} s), peak amplitude {rel * 100:+.2f} %")
 
 
-def run_solvers(fmu_dir: Path, md, dt: float, period: float,
+def run_solvers(fmu_dir: Path, md: Any, dt: float, period: float,
                 notes: list[str]) -> list[SolverRun]:
     """The default experiment under every approximate solver the FMU offers.
 
@@ -464,8 +467,9 @@ def harmonic_amplitude(phase: np.ndarray, x: np.ndarray, window: int) -> np.ndar
     x = np.asarray(x, dtype=float)
     c, s = np.cos(phase), np.sin(phase)
 
-    def avg(y):
-        return uniform_filter1d(y, size=window, mode="nearest")
+    def avg(y: FloatArray) -> FloatArray:
+        mean: FloatArray = uniform_filter1d(y, size=window, mode="nearest")
+        return mean
 
     C, S, CC, SS, CS = avg(c), avg(s), avg(c * c), avg(s * s), avg(c * s)
     normal = np.stack([np.stack([np.ones_like(C), C, S], -1),
@@ -473,7 +477,8 @@ def harmonic_amplitude(phase: np.ndarray, x: np.ndarray, window: int) -> np.ndar
                        np.stack([S, CS, SS], -1)], -2)
     rhs = np.stack([avg(x), avg(x * c), avg(x * s)], -1)
     coef = np.linalg.solve(normal, rhs[..., None])[..., 0]
-    return np.hypot(coef[:, 1], coef[:, 2])
+    amplitude: FloatArray = np.hypot(coef[:, 1], coef[:, 2])
+    return amplitude
 
 
 def plot_errors(path: Path, runs: list[SolverRun], exact: SolverRun, period: float, dt: float,
@@ -735,7 +740,7 @@ CAPTIONS = {
 }
 
 
-def write_html(path: Path, summary_lines: list[str], params: dict[str, float],
+def write_html(path: Path, summary_lines: list[str], params: Mapping[str, float],
                notes: list[str], pictures: list[str], csv_files: list[str]) -> None:
     """The report page: summary, parameters, every picture with its caption, notes."""
     esc = html.escape

@@ -113,7 +113,7 @@ class Coupled:
         _, v1, _, _, _, _, z, T = y
         dem = self.K_p * (self.v_set(t) - v1) + z
         sat = min(max(dem, self.T_min), self.T_max)
-        return dem != sat or abs((sat - T) / self.tau) > self.dTdt_max
+        return bool(dem != sat or abs((sat - T) / self.tau) > self.dTdt_max)
 
 
 #: Error scales of the states for the absolute tolerance (atol_i = rtol * scale_i):
