@@ -1,5 +1,5 @@
 //! Every function in every reachable state, against the FMI 2.0 Co-Simulation state
-//! table (standard §4.2.4), written out here independently of `src/fmi/state.rs`.
+//! table (standard §4.2.4), written out here independently of `crates/fmi-layer/src/state.rs`.
 //! StepInProgress, StepCanceled, Error and Fatal cannot be reached from outside
 //! (steps are synchronous; refused calls leave the state as it was).
 

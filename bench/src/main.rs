@@ -10,7 +10,7 @@
 //! from the FMU's `logSolver` line, switched on for the last step only so that logging
 //! costs nothing measurable), and the maximum error in x at the communication points
 //! against a run of the exact solver at rtol = 1e-13. It also times one `fmi2DoStep` at
-//! H = 1 ms. The figures are printed and, with `--tsv`, written for `python/bench.py`,
+//! H = 1 ms. The figures are printed and, with `--tsv`, written for `python/wheelsetbogie/bench.py`,
 //! which adds scipy and fmpy and prints the combined table. No figure is asserted.
 
 use std::collections::HashMap;

@@ -27,6 +27,8 @@ use fmi_codegen::guid;
 
 mod crosscheck;
 mod platforms;
+#[cfg(test)]
+mod tidy;
 use platforms::Platform;
 
 const MODEL: &str = "WheelsetBogie";
@@ -632,7 +634,10 @@ fn test() -> Result {
     run(cargo().args(["test", "--workspace", "--all-targets"]))?;
     // Lint and type checks of all of python/, the package and its tests (seconds; the
     // caches live in target/).
-    let (package, tests) = (root().join("python").join("wheelsetbogie"), root().join("python").join("tests"));
+    let (package, tests) = (
+        root().join("python").join("wheelsetbogie"),
+        root().join("python").join("tests"),
+    );
     let config = root().join("python").join("pyproject.toml");
     run(Command::new(python())
         .args(["-m", "ruff", "check", "--no-cache", "--config"])

@@ -192,8 +192,8 @@ pub const fn allowed(f: F) -> Set {
     }
 }
 
-/// Deviations from the table that the project documents (README, issue 8: "documented
-/// and fine as it is"): fmi2Terminate in Terminated may return fmi2OK, a no-op.
+/// Deviations from the table that the project documents (ARCHITECTURE.md, Decisions):
+/// fmi2Terminate in Terminated may return fmi2OK, a no-op (masters send it twice).
 pub const fn tolerated(f: F) -> Set {
     match f {
         F::Terminate => Set::of(&[Terminated]),
