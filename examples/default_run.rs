@@ -1,5 +1,6 @@
 //! Runs the default experiment in-process (without the FMI layer) and prints figures.
 //! Usage: `cargo run --release --example default_run -- [RTOL] [COMMUNICATION_STEP]`.
+use wheelset_bogie::model::Solve;
 use wheelset_bogie::model::{ExactSolver, Initial, Params};
 
 fn main() {

@@ -9,6 +9,7 @@
 #![allow(clippy::needless_range_loop)] // index-style linear algebra reads better here
 
 use wheelset_bogie::model::fundamental::closed_form;
+use wheelset_bogie::model::Solve;
 use wheelset_bogie::model::{AllOutputs, ExactSolver, Initial, Params, Solver, SolverKind};
 
 fn run_to(

@@ -7,6 +7,7 @@
 use super::dual::{Dual, Scalar};
 use super::fundamental::FundamentalMotion;
 use super::params::{Derived, Initial, Params, Torque};
+use super::solver::Solve;
 use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
 
 /// Scale of the relative displacement for error control [m]: the GPE response is of
@@ -154,9 +155,10 @@ impl ExactSolver {
             fundamental: FundamentalMotion::new(p, init),
         }
     }
+}
 
-    /// Advances from t to t_end at constant torque.
-    pub fn advance(
+impl Solve for ExactSolver {
+    fn advance(
         &mut self,
         p: &Params,
         d: &Derived,
@@ -188,28 +190,27 @@ impl ExactSolver {
         r
     }
 
-    /// The outputs at the current state and torque.
-    pub fn outputs(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
-        outputs_at(p, d, torque, &self.y)
+    fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> Outputs {
+        outputs_at(p, d, torque.into().value, &self.y)
     }
 
-    /// The time derivatives of the outputs at the current state, for the torque value
-    /// and rate `torque`.
-    pub fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
+    fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
         let mut dy = [0.0; 4];
         Equations { p, d, torque }.rhs(torque.t0, &self.y, &mut dy);
         let m = Dual::new(torque.value, torque.rate);
         outputs_at(p, d, m, &moving(&self.y, &dy)).derivatives()
     }
 
-    /// The partial derivatives of the outputs by the torque M.
-    pub fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
-        outputs_at(p, d, Dual::new(torque, 1.0), &held(&self.y)).derivatives()
+    fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
+        outputs_at(p, d, Dual::new(torque.value, 1.0), &held(&self.y)).derivatives()
     }
 
-    /// Fundamental-motion speed [m/s].
-    pub fn fundamental_speed(&self) -> f64 {
+    fn fundamental_speed(&self, _p: &Params, _d: &Derived) -> f64 {
         self.fundamental.speed()
+    }
+
+    fn integrator(&self) -> &Dop853 {
+        &self.integrator
     }
 }
 

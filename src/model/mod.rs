@@ -13,4 +13,4 @@ pub mod steady;
 
 pub use exact::{ExactSolver, Outputs};
 pub use params::{Derived, Initial, Params, Torque};
-pub use solver::{AllOutputs, Solver, SolverKind};
+pub use solver::{AllOutputs, Solve, Solver, SolverKind};

@@ -27,6 +27,7 @@
 
 use super::exact::ExactSolver;
 use super::params::{Initial, Params};
+use super::solver::Solve;
 
 /// Composite Simpson rule over samples on a uniform grid (even number of intervals).
 fn simpson(h: f64, f: &[f64]) -> f64 {

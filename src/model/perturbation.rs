@@ -26,6 +26,7 @@ use super::dual::{Dual, Scalar};
 use super::exact::{contact_force, held, moving, Outputs, X_SCALE};
 use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
+use super::solver::Solve;
 use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
 use real_display::Short;
 
@@ -240,9 +241,10 @@ impl PerturbationSolver {
             expansion: self.expansion,
         }
     }
+}
 
-    /// Advances from t to t_end.
-    pub fn advance(
+impl Solve for PerturbationSolver {
+    fn advance(
         &mut self,
         p: &Params,
         d: &Derived,
@@ -259,14 +261,11 @@ impl PerturbationSolver {
             .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
     }
 
-    /// The outputs at the current state and torque ([`Series::outputs`]).
-    pub fn outputs(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
-        self.series(p, d).outputs(torque, &self.y)
+    fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> Outputs {
+        self.series(p, d).outputs(torque.into().value, &self.y)
     }
 
-    /// The time derivatives of the outputs at the current state, for the torque value
-    /// and rate `torque`.
-    pub fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
+    fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
         let mut dy = [0.0; N];
         let eq = Equations {
             series: self.series(p, d),
@@ -277,23 +276,26 @@ impl PerturbationSolver {
         eq.series.outputs(m, &moving(&self.y, &dy)).derivatives()
     }
 
-    /// The partial derivatives of the outputs by the torque M.
-    pub fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: f64) -> Outputs {
+    fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
         self.series(p, d)
-            .outputs(Dual::new(torque, 1.0), &held(&self.y))
+            .outputs(Dual::new(torque.value, 1.0), &held(&self.y))
             .derivatives()
     }
 
-    /// Fundamental-motion speed v [m/s].
-    pub fn fundamental_speed(&self, p: &Params, d: &Derived) -> f64 {
+    /// Read off the zeroth-order centre of mass (exact by the momentum balance).
+    fn fundamental_speed(&self, p: &Params, d: &Derived) -> f64 {
         self.series(p, d).fundamental_speed(&self.y)
     }
 
-    /// Fundamental-motion speed v and acceleration v' [m/s, m/s²] at torque M.
-    pub fn fundamental_motion(&self, p: &Params, d: &Derived, torque: f64) -> (f64, f64) {
-        let sr = self.series(p, d);
-        let (v, a, _) = sr.common(torque, &self.y);
+    /// With the second-order eccentric force in the acceleration of the corrected
+    /// expansion.
+    fn fundamental(&self, p: &Params, d: &Derived, torque: f64) -> (f64, f64) {
+        let (v, a, _) = self.series(p, d).common(torque, &self.y);
         (v, a)
+    }
+
+    fn integrator(&self) -> &Dop853 {
+        &self.integrator
     }
 }
 
@@ -571,7 +573,7 @@ mod tests {
             pt.advance(&p, &d, torque, RTOL, &mut t, t1).unwrap();
             let (v, s) =
                 crate::model::fundamental::closed_form(&p, &d, torque, v_com0, t1).unwrap();
-            let ev = (pt.fundamental_speed(&p, &d) - v).abs();
+            let ev = (pt.fundamental(&p, &d, torque).0 - v).abs();
             let es = (com(&pt.y) - com0 - s).abs();
             assert!(ev < 1e-9 * v, "t = {t1}: v error {ev:e}");
             assert!(es < 1e-9 * s.max(1.0), "t = {t1}: position error {es:e}");

@@ -62,6 +62,50 @@ pub struct AllOutputs {
     pub f_amplitude: f64,
 }
 
+/// What every solver offers, in one signature style: the parameters and their derived
+/// quantities, and the torque over the coming step (value, rate, start). [`Solver`]
+/// dispatches each method once.
+pub trait Solve {
+    /// Advances from `t` to `t_end`. On failure the state and `t` are left at the last
+    /// accepted step.
+    fn advance(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: impl Into<Torque>,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError>;
+    /// The motion outputs at the current state, for the torque at this instant.
+    fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> Outputs;
+    /// The time derivatives of the motion outputs at the current state: exact, by
+    /// forward-mode differentiation of the output formulas along the motion.
+    fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs;
+    /// The partial derivatives of the motion outputs by the torque value.
+    fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs;
+    /// The fundamental motion's speed [m/s].
+    fn fundamental_speed(&self, p: &Params, d: &Derived) -> f64;
+    /// The fundamental motion's speed and acceleration [m/s, m/s²] at this torque.
+    fn fundamental(&self, p: &Params, d: &Derived, torque: f64) -> (f64, f64) {
+        let v = self.fundamental_speed(p, d);
+        (v, acceleration(p, d, torque, v))
+    }
+    /// The integrator (its step-size memory and work counters).
+    fn integrator(&self) -> &Dop853;
+}
+
+/// `$body` with `$s` bound to the solver inside each variant.
+macro_rules! each {
+    ($solver:expr, $s:ident => $body:expr) => {
+        match $solver {
+            Solver::Exact($s) => $body,
+            Solver::Perturbation($s) => $body,
+            Solver::SteadyState($s) => $body,
+        }
+    };
+}
+
 impl Solver {
     /// The solver of the given kind at the initial state.
     pub fn new(kind: SolverKind, p: &Params, init: &Initial) -> Self {
@@ -89,8 +133,7 @@ impl Solver {
         }
     }
 
-    /// Advances from t to t_end at constant torque. On failure the state and `t` are
-    /// left at the last accepted step.
+    /// See [`Solve::advance`].
     pub fn advance(
         &mut self,
         p: &Params,
@@ -101,23 +144,15 @@ impl Solver {
         t_end: f64,
     ) -> Result<(), IntegrationError> {
         let torque = torque.into();
-        match self {
-            Solver::Exact(s) => s.advance(p, d, torque, rtol, t, t_end),
-            Solver::Perturbation(s) => s.advance(p, d, torque, rtol, t, t_end),
-            Solver::SteadyState(s) => s.advance(p, d, torque, rtol, t, t_end),
-        }
+        each!(self, s => s.advance(p, d, torque, rtol, t, t_end))
     }
 
     /// Every output at the current state, for the torque value (and rate) `torque` at
-    /// this instant.
+    /// this instant: the motion, and formula (17) at the fundamental speed.
     pub fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> AllOutputs {
         let torque = torque.into();
-        let m = torque.value;
-        let (motion, v_fund) = match self {
-            Solver::Exact(s) => (s.outputs(p, d, m), s.fundamental_speed()),
-            Solver::Perturbation(s) => (s.outputs(p, d, m), s.fundamental_speed(p, d)),
-            Solver::SteadyState(s) => (s.outputs(p, d, torque), s.motion.speed()),
-        };
+        let motion = each!(self, s => s.outputs(p, d, torque));
+        let v_fund = each!(self, s => s.fundamental_speed(p, d));
         AllOutputs {
             motion,
             v_fund,
@@ -126,25 +161,11 @@ impl Solver {
         }
     }
 
-    /// The time derivatives of every output at the current state, for the torque value
-    /// and rate `torque` at this instant: exact, by forward-mode differentiation of the
-    /// output formulas along the motion.
+    /// The time derivatives of every output at the current state (the resonance
+    /// outputs along the fundamental motion).
     pub fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> AllOutputs {
-        let m = torque.value;
-        let (motion, v_fund, a_fund) = match self {
-            Solver::Exact(s) => {
-                let v = s.fundamental_speed();
-                (s.output_rates(p, d, torque), v, acceleration(p, d, m, v))
-            }
-            Solver::Perturbation(s) => {
-                let (v, a) = s.fundamental_motion(p, d, m);
-                (s.output_rates(p, d, torque), v, a)
-            }
-            Solver::SteadyState(s) => {
-                let v = s.motion.speed();
-                (s.output_rates(p, d, torque), v, acceleration(p, d, m, v))
-            }
-        };
+        let motion = each!(self, s => s.output_rates(p, d, torque));
+        let (v_fund, a_fund) = each!(self, s => s.fundamental(p, d, torque.value));
         let v = Dual::new(v_fund, a_fund);
         AllOutputs {
             motion,
@@ -157,23 +178,14 @@ impl Solver {
     /// The partial derivatives of every output by the torque M at the current state
     /// (the resonance outputs follow the fundamental speed, a state: zero).
     pub fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: Torque) -> AllOutputs {
-        let motion = match self {
-            Solver::Exact(s) => s.torque_sensitivities(p, d, torque.value),
-            Solver::Perturbation(s) => s.torque_sensitivities(p, d, torque.value),
-            Solver::SteadyState(s) => s.torque_sensitivities(p, d, torque),
-        };
         AllOutputs {
-            motion,
+            motion: each!(self, s => s.torque_sensitivities(p, d, torque)),
             ..Default::default()
         }
     }
 
-    /// The solver's integrator (its step-size memory and work counters).
+    /// See [`Solve::integrator`].
     pub fn integrator(&self) -> &Dop853 {
-        match self {
-            Solver::Exact(s) => &s.integrator,
-            Solver::Perturbation(s) => &s.integrator,
-            Solver::SteadyState(s) => &s.motion.integrator,
-        }
+        each!(self, s => s.integrator())
     }
 }

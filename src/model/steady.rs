@@ -20,7 +20,8 @@ use super::dual::{Dual, Scalar};
 use super::exact::{contact_force, Outputs};
 use super::fundamental::{acceleration, jerk, FundamentalMotion};
 use super::params::{Derived, Initial, Params, Torque};
-use dop853::IntegrationError;
+use super::solver::Solve;
+use dop853::{Dop853, IntegrationError};
 use real_display::Short;
 
 /// D = √((R²ω² − v²)² + (Rκv)²) and its two terms X = R²ω² − v², Y = Rκv.
@@ -176,9 +177,11 @@ impl SteadySolver {
             motion: FundamentalMotion::new(p, init),
         }
     }
+}
 
+impl Solve for SteadySolver {
     /// Advances the fundamental motion from t to t_end.
-    pub fn advance(
+    fn advance(
         &mut self,
         p: &Params,
         d: &Derived,
@@ -192,7 +195,7 @@ impl SteadySolver {
 
     /// The outputs at the current state and torque ([`evaluate`]); the torque's rate
     /// enters through the jerk in the rates.
-    pub fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> Outputs {
+    fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> Outputs {
         let m = torque.into();
         let [v, s] = self.motion.y;
         evaluate(p, d, m.value, m.rate, v, s)
@@ -200,7 +203,7 @@ impl SteadySolver {
 
     /// The time derivatives of the outputs along the motion (v' = a, s' = v, M' = rate;
     /// the torque's second derivative is zero).
-    pub fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
+    fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
         let [v, s] = self.motion.y;
         let a = acceleration(p, d, torque.value, v);
         evaluate(
@@ -215,7 +218,7 @@ impl SteadySolver {
     }
 
     /// The partial derivatives of the outputs by the torque M (its rate held).
-    pub fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
+    fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
         let [v, s] = self.motion.y;
         evaluate(
             p,
@@ -226,6 +229,14 @@ impl SteadySolver {
             Dual::cst(s),
         )
         .derivatives()
+    }
+
+    fn fundamental_speed(&self, _p: &Params, _d: &Derived) -> f64 {
+        self.motion.speed()
+    }
+
+    fn integrator(&self) -> &Dop853 {
+        &self.motion.integrator
     }
 }
 
