@@ -3,11 +3,7 @@
 
 use std::fmt;
 
-use crate::model::fundamental::FundamentalMotion;
-use crate::model::perturbation::{Expansion, PerturbationSolver};
-use crate::model::steady::SteadySolver;
-use crate::model::{AllOutputs, Derived, ExactSolver, Initial, Params, Solver, SolverKind, Torque};
-use dop853::Dop853;
+use crate::model::{AllOutputs, Derived, Initial, Params, Solver, SolverKind, Torque};
 use fmi_layer::snapshot::{DecodeError, Decoder, Encoder};
 use fmi_layer::vars::VariableStore;
 use fmi_layer::{By, Model, Run, Short, StepFailure};
@@ -67,21 +63,6 @@ pub fn solver_kind(v: &Variables) -> Option<SolverKind> {
     }
 }
 
-/// The code of each solver in a serialized state (the `solver` enumeration's items).
-const SOLVER_CODES: [(u8, SolverKind); 4] = [
-    (1, SolverKind::Exact),
-    (2, SolverKind::Perturbation),
-    (3, SolverKind::SteadyState),
-    (4, SolverKind::PerturbationCorrected),
-];
-
-fn solver_code(kind: SolverKind) -> u8 {
-    SOLVER_CODES
-        .iter()
-        .find(|(_, k)| *k == kind)
-        .map_or(0, |&(c, _)| c)
-}
-
 /// The calculated parameters from the derived quantities.
 fn set_calculated(v: &mut Variables, d: &Derived) {
     v.omega = d.omega;
@@ -134,17 +115,6 @@ impl WheelsetBogie {
             }
         }
     }
-}
-
-fn encode_ode<const N: usize>(e: &mut Encoder, y: &[f64; N], ig: &Dop853) {
-    e.f64s(y);
-    e.u64s(&ig.to_words());
-}
-
-fn decode_ode<const N: usize>(d: &mut Decoder) -> Result<([f64; N], Dop853), DecodeError> {
-    let y = d.f64s("solver state")?;
-    let ig = Dop853::from_words(d.u64s()?).map_err(DecodeError::Invalid)?;
-    Ok((y, ig))
 }
 
 impl Model for WheelsetBogie {
@@ -240,66 +210,19 @@ impl Model for WheelsetBogie {
 
     fn encode(&self, e: &mut Encoder) {
         self.v.encode(e);
-        // The solver state's own kind, not the `solver` variable: before initialization
-        // the variable may already name another solver than the one built.
-        e.u8(solver_code(self.solver.kind()));
-        match &self.solver {
-            Solver::Exact(s) => {
-                encode_ode(e, &s.y, &s.integrator);
-                encode_ode(e, &s.fundamental.y, &s.fundamental.integrator);
-            }
-            Solver::Perturbation(s) => encode_ode(e, &s.y, &s.integrator),
-            Solver::SteadyState(s) => encode_ode(e, &s.motion.y, &s.motion.integrator),
-        }
+        self.solver.to_words(&mut |w| e.u64(w));
     }
 
     fn decode(d: &mut Decoder, initialized: bool) -> Result<Self, DecodeError> {
         let mut v = Variables::decode(d)?;
-        let code = d.u8()?;
-        let kind = SOLVER_CODES
-            .iter()
-            .find(|(c, _)| *c == code)
-            .map(|&(_, k)| k)
-            .ok_or_else(|| DecodeError::Invalid(format!("solver state code {code}")))?;
-        if initialized && Some(kind) != solver_kind(&v) {
+        let solver = Solver::from_words(&mut || d.u64(), DecodeError::Invalid)?;
+        if initialized && Some(solver.kind()) != solver_kind(&v) {
             return Err(DecodeError::Invalid(format!(
-                "the solver state is {kind:?}'s but solver = {}",
+                "the solver state is {:?}'s but solver = {}",
+                solver.kind(),
                 v.solver
             )));
         }
-        let solver = match kind {
-            SolverKind::Exact => {
-                let (y, integrator) = decode_ode(d)?;
-                let (fy, fig) = decode_ode(d)?;
-                Solver::Exact(ExactSolver {
-                    y,
-                    integrator,
-                    fundamental: FundamentalMotion {
-                        y: fy,
-                        integrator: fig,
-                    },
-                })
-            }
-            SolverKind::Perturbation | SolverKind::PerturbationCorrected => {
-                let (y, integrator) = decode_ode(d)?;
-                let expansion = if kind == SolverKind::Perturbation {
-                    Expansion::FirstOrder
-                } else {
-                    Expansion::Corrected
-                };
-                Solver::Perturbation(PerturbationSolver {
-                    y,
-                    integrator,
-                    expansion,
-                })
-            }
-            SolverKind::SteadyState => {
-                let (y, integrator) = decode_ode(d)?;
-                Solver::SteadyState(SteadySolver {
-                    motion: FundamentalMotion { y, integrator },
-                })
-            }
-        };
         // Recomputed, not read: what initialization computes from the parameters.
         let p = params(&v);
         let d = p.derived();

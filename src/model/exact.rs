@@ -123,7 +123,7 @@ pub fn held<const N: usize>(y: &[f64; N]) -> [Dual; N] {
 }
 
 /// The exact solver's state: plain data, copied whole into an FMU state.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ExactSolver {
     /// (x1, v1, x, ẋ).
     pub y: [f64; 4],

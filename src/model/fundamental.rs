@@ -51,7 +51,7 @@ pub fn tolerance(p: &Params, d: &Derived, rtol: f64) -> Tolerance<2> {
 
 /// The fundamental motion integrated by DOP853: the steady-state solver's whole state,
 /// and the exact solver's companion for the `v_fund` output. Plain `Copy` data.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FundamentalMotion {
     /// (v, s): fundamental speed and centre-of-mass position, s(0) = X_c(0).
     pub y: [f64; 2],

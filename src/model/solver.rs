@@ -8,6 +8,7 @@ use super::params::{Derived, Initial, Params, Torque};
 use super::perturbation::{self, Expansion, PerturbationSolver};
 use super::steady::{self, SteadySolver};
 use dop853::{Dop853, IntegrationError};
+use real_display::Short;
 
 /// Which solution of the equations of motion to compute.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -24,6 +25,24 @@ pub enum SolverKind {
 }
 
 impl SolverKind {
+    /// Every solver.
+    pub const ALL: [SolverKind; 4] = [
+        SolverKind::Exact,
+        SolverKind::Perturbation,
+        SolverKind::SteadyState,
+        SolverKind::PerturbationCorrected,
+    ];
+
+    /// The solver's code in a serialized state.
+    pub fn code(self) -> u64 {
+        match self {
+            SolverKind::Exact => 1,
+            SolverKind::Perturbation => 2,
+            SolverKind::SteadyState => 3,
+            SolverKind::PerturbationCorrected => 4,
+        }
+    }
+
     /// Refuses parameter sets for which this solution has no meaning (besides the
     /// physical ranges and relations that every solver needs).
     pub fn check(self, p: &Params) -> Result<(), String> {
@@ -184,8 +203,124 @@ impl Solver {
         }
     }
 
+    /// The solver's state as 64-bit words, for serialized FMU states: a code of its
+    /// kind first (so that the words describe their own layout, whatever the `solver`
+    /// variable says now), then each state vector by the bits of its reals and each
+    /// integrator's memory ([`Dop853::to_words`]).
+    pub fn to_words(&self, out: &mut impl FnMut(u64)) {
+        out(self.kind().code());
+        let mut ode = |y: &[f64], ig: &Dop853| {
+            y.iter().for_each(|x| out(x.to_bits()));
+            ig.to_words().into_iter().for_each(&mut *out);
+        };
+        match self {
+            Solver::Exact(s) => {
+                ode(&s.y, &s.integrator);
+                ode(&s.fundamental.y, &s.fundamental.integrator);
+            }
+            Solver::Perturbation(s) => ode(&s.y, &s.integrator),
+            Solver::SteadyState(s) => ode(&s.motion.y, &s.motion.integrator),
+        }
+    }
+
+    /// Reads back [`Solver::to_words`], refusing an unknown kind, a real that is not
+    /// finite and an integrator memory [`Dop853::from_words`] refuses; `next` gives the
+    /// words (its error, say "truncated", passes through), `invalid` makes an error of a
+    /// refusal's message.
+    pub fn from_words<E>(
+        next: &mut impl FnMut() -> Result<u64, E>,
+        invalid: impl Fn(String) -> E,
+    ) -> Result<Solver, E> {
+        let code = next()?;
+        let kind = SolverKind::ALL
+            .into_iter()
+            .find(|k| k.code() == code)
+            .ok_or_else(|| invalid(format!("solver state code {code}")))?;
+        let mut ode = |y: &mut [f64]| -> Result<Dop853, E> {
+            for x in y.iter_mut() {
+                *x = f64::from_bits(next()?);
+                if !x.is_finite() {
+                    return Err(invalid(format!("a solver state value is {}", Short(*x))));
+                }
+            }
+            let mut w = [0u64; 4];
+            for x in &mut w {
+                *x = next()?;
+            }
+            Dop853::from_words(w).map_err(&invalid)
+        };
+        Ok(match kind {
+            SolverKind::Exact => {
+                let mut s = ExactSolver::default();
+                s.integrator = ode(&mut s.y)?;
+                s.fundamental.integrator = ode(&mut s.fundamental.y)?;
+                Solver::Exact(s)
+            }
+            SolverKind::Perturbation | SolverKind::PerturbationCorrected => {
+                let mut s = PerturbationSolver {
+                    y: [0.0; perturbation::N],
+                    integrator: Dop853::default(),
+                    expansion: if kind == SolverKind::Perturbation {
+                        Expansion::FirstOrder
+                    } else {
+                        Expansion::Corrected
+                    },
+                };
+                s.integrator = ode(&mut s.y)?;
+                Solver::Perturbation(s)
+            }
+            SolverKind::SteadyState => {
+                let mut s = SteadySolver::default();
+                s.motion.integrator = ode(&mut s.motion.y)?;
+                Solver::SteadyState(s)
+            }
+        })
+    }
+
     /// See [`Solve::integrator`].
     pub fn integrator(&self) -> &Dop853 {
         each!(self, s => s.integrator())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn words(s: &Solver) -> Vec<u64> {
+        let mut w = Vec::new();
+        s.to_words(&mut |x| w.push(x));
+        w
+    }
+
+    fn read(w: &[u64]) -> Result<Solver, String> {
+        let mut it = w.iter().copied();
+        Solver::from_words(&mut || it.next().ok_or("truncated".to_string()), |m| m)
+    }
+
+    /// Each solver reads back as itself (after some steps), and the words refuse what
+    /// no solver wrote: an unknown kind, a NaN, too few words.
+    #[test]
+    fn words_round_trip_and_refuse_what_no_solver_wrote() {
+        let p = Params::default();
+        let d = p.derived();
+        let init = Initial {
+            v0: 5.0,
+            x0: 1e-4,
+            xdot0: 0.0,
+            phi0: 0.2,
+        };
+        for kind in SolverKind::ALL {
+            let mut s = Solver::new(kind, &p, &init);
+            let mut t = 0.0;
+            s.advance(&p, &d, 1500.0, 1e-8, &mut t, 0.5).unwrap();
+            let w = words(&s);
+            assert_eq!(read(&w).unwrap(), s, "{kind:?}");
+            assert!(read(&w[..w.len() - 1]).unwrap_err().contains("truncated"));
+            let mut bad = w.clone();
+            bad[1] = f64::NAN.to_bits();
+            assert!(read(&bad).unwrap_err().contains("NaN"), "{kind:?}");
+        }
+        assert!(read(&[9]).unwrap_err().contains("solver state code 9"));
     }
 }

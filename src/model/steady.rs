@@ -163,7 +163,7 @@ pub fn evaluate<S: Scalar>(
 /// there is none), with (17) and the relations of `docs/physics.md` §8 evaluated on it.
 /// Plain `Copy` data. Only the centre of mass is taken from the initial state; the
 /// relative motion is the steady state from the start.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SteadySolver {
     /// The fundamental motion (v, s).
     pub motion: FundamentalMotion,

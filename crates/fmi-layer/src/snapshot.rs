@@ -7,7 +7,9 @@
 //! truncated, corrupted, foreign or NaN-bearing bytes are refused before anything changes.
 
 const MAGIC: &[u8; 8] = b"FMI2STAT";
-const FORMAT_VERSION: u32 = 1;
+// 2: the layer's run (tolerance, start time, input rates) before the model's bytes,
+// and the solver's state tagged with its kind.
+const FORMAT_VERSION: u32 = 2;
 
 /// Why a serialized state was refused.
 #[derive(Debug, Clone, PartialEq)]
