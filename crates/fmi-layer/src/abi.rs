@@ -887,6 +887,25 @@ pub unsafe fn get_directional_derivative<M: Model>(
     }
 }
 
+/// Exports functions this FMU refuses in every state (the Model Exchange ones), one line
+/// each: name, arguments after the component, and the header's function type that the
+/// signature is checked against. Used by [`export_fmi2!`] inside its module, where
+/// `Model` and the fmi2 types are in scope.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! refused_functions {
+    ($why:expr; $($name:ident($($arg:ident: $ty:ty),* $(,)?): $fty:ident),* $(,)?) => {
+        $(
+            #[doc = concat!(stringify!($name), ": refused, ", "this FMU implements Co-Simulation only")]
+            #[no_mangle]
+            pub unsafe extern "C" fn $name(c: fmi2Component $(, $arg: $ty)*) -> fmi2Status {
+                unsafe { abi::unsupported::<Model>(c, stringify!($name), $why) }
+            }
+            const _: $fty = Some($name);
+        )*
+    };
+}
+
 /// Exports the complete FMI 2.0 API (every function of `fmi2Functions.h`) for one model,
 /// and checks each signature at compile time against the header's function type.
 #[macro_export]
@@ -1182,95 +1201,26 @@ macro_rules! export_fmi2 {
                 unsafe { abi::get_directional_derivative::<Model>(c, u, nu, k, nk, dk, du) }
             }
             const _: fmi2GetDirectionalDerivativeTYPE = Some(fmi2GetDirectionalDerivative);
-            /// fmi2EnterEventMode (Model Exchange)
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi2EnterEventMode(c: fmi2Component) -> fmi2Status {
-                unsafe { abi::unsupported::<Model>(c, "fmi2EnterEventMode", ME) }
-            }
-            const _: fmi2EnterEventModeTYPE = Some(fmi2EnterEventMode);
-            /// fmi2NewDiscreteStates (Model Exchange)
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi2NewDiscreteStates(
-                c: fmi2Component,
-                _e: *mut fmi2EventInfo,
-            ) -> fmi2Status {
-                unsafe { abi::unsupported::<Model>(c, "fmi2NewDiscreteStates", ME) }
-            }
-            const _: fmi2NewDiscreteStatesTYPE = Some(fmi2NewDiscreteStates);
-            /// fmi2EnterContinuousTimeMode (Model Exchange)
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi2EnterContinuousTimeMode(c: fmi2Component) -> fmi2Status {
-                unsafe { abi::unsupported::<Model>(c, "fmi2EnterContinuousTimeMode", ME) }
-            }
-            const _: fmi2EnterContinuousTimeModeTYPE = Some(fmi2EnterContinuousTimeMode);
-            /// fmi2CompletedIntegratorStep (Model Exchange)
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi2CompletedIntegratorStep(
-                c: fmi2Component,
-                _n: fmi2Boolean,
-                _e: *mut fmi2Boolean,
-                _t: *mut fmi2Boolean,
-            ) -> fmi2Status {
-                unsafe { abi::unsupported::<Model>(c, "fmi2CompletedIntegratorStep", ME) }
-            }
-            const _: fmi2CompletedIntegratorStepTYPE = Some(fmi2CompletedIntegratorStep);
-            /// fmi2SetTime (Model Exchange)
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi2SetTime(c: fmi2Component, _t: fmi2Real) -> fmi2Status {
-                unsafe { abi::unsupported::<Model>(c, "fmi2SetTime", ME) }
-            }
-            const _: fmi2SetTimeTYPE = Some(fmi2SetTime);
-            /// fmi2SetContinuousStates (Model Exchange)
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi2SetContinuousStates(
-                c: fmi2Component,
-                _x: *const fmi2Real,
-                _n: usize,
-            ) -> fmi2Status {
-                unsafe { abi::unsupported::<Model>(c, "fmi2SetContinuousStates", ME) }
-            }
-            const _: fmi2SetContinuousStatesTYPE = Some(fmi2SetContinuousStates);
-            /// fmi2GetDerivatives (Model Exchange)
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi2GetDerivatives(
-                c: fmi2Component,
-                _d: *mut fmi2Real,
-                _n: usize,
-            ) -> fmi2Status {
-                unsafe { abi::unsupported::<Model>(c, "fmi2GetDerivatives", ME) }
-            }
-            const _: fmi2GetDerivativesTYPE = Some(fmi2GetDerivatives);
-            /// fmi2GetEventIndicators (Model Exchange)
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi2GetEventIndicators(
-                c: fmi2Component,
-                _e: *mut fmi2Real,
-                _n: usize,
-            ) -> fmi2Status {
-                unsafe { abi::unsupported::<Model>(c, "fmi2GetEventIndicators", ME) }
-            }
-            const _: fmi2GetEventIndicatorsTYPE = Some(fmi2GetEventIndicators);
-            /// fmi2GetContinuousStates (Model Exchange)
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi2GetContinuousStates(
-                c: fmi2Component,
-                _x: *mut fmi2Real,
-                _n: usize,
-            ) -> fmi2Status {
-                unsafe { abi::unsupported::<Model>(c, "fmi2GetContinuousStates", ME) }
-            }
-            const _: fmi2GetContinuousStatesTYPE = Some(fmi2GetContinuousStates);
-            /// fmi2GetNominalsOfContinuousStates (Model Exchange)
-            #[no_mangle]
-            pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
-                c: fmi2Component,
-                _x: *mut fmi2Real,
-                _n: usize,
-            ) -> fmi2Status {
-                unsafe { abi::unsupported::<Model>(c, "fmi2GetNominalsOfContinuousStates", ME) }
-            }
-            const _: fmi2GetNominalsOfContinuousStatesTYPE =
-                Some(fmi2GetNominalsOfContinuousStates);
+            $crate::refused_functions!(
+                ME;
+                fmi2EnterEventMode(): fmi2EnterEventModeTYPE,
+                fmi2NewDiscreteStates(_e: *mut fmi2EventInfo): fmi2NewDiscreteStatesTYPE,
+                fmi2EnterContinuousTimeMode(): fmi2EnterContinuousTimeModeTYPE,
+                fmi2CompletedIntegratorStep(
+                    _n: fmi2Boolean,
+                    _e: *mut fmi2Boolean,
+                    _t: *mut fmi2Boolean
+                ): fmi2CompletedIntegratorStepTYPE,
+                fmi2SetTime(_t: fmi2Real): fmi2SetTimeTYPE,
+                fmi2SetContinuousStates(_x: *const fmi2Real, _n: usize): fmi2SetContinuousStatesTYPE,
+                fmi2GetDerivatives(_d: *mut fmi2Real, _n: usize): fmi2GetDerivativesTYPE,
+                fmi2GetEventIndicators(_e: *mut fmi2Real, _n: usize): fmi2GetEventIndicatorsTYPE,
+                fmi2GetContinuousStates(_x: *mut fmi2Real, _n: usize): fmi2GetContinuousStatesTYPE,
+                fmi2GetNominalsOfContinuousStates(
+                    _x: *mut fmi2Real,
+                    _n: usize
+                ): fmi2GetNominalsOfContinuousStatesTYPE,
+            );
             /// fmi2SetRealInputDerivatives
             #[no_mangle]
             pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
