@@ -1,5 +1,6 @@
 //! Runs the default experiment in-process (without the FMI layer) and prints figures.
 //! Usage: `cargo run --release --example default_run -- [RTOL] [COMMUNICATION_STEP]`.
+use wheelset_bogie::model::Solve;
 use wheelset_bogie::model::{ExactSolver, Initial, Params};
 
 fn main() {
@@ -30,7 +31,7 @@ fn main() {
         xs.push((t, s.y[2], s.y[1]));
     }
     let el = start.elapsed();
-    let st = s.stats();
+    let st = s.integrator.stats;
     let (mut xmax, mut xmin) = (f64::MIN, f64::MAX);
     for &(_, x, _) in &xs {
         xmax = xmax.max(x);

@@ -8,11 +8,9 @@ pub mod fundamental;
 mod paper_corrections;
 pub mod params;
 pub mod perturbation;
-/// The DOP853 integrator (the `dop853` crate, shared with the other models).
-pub use dop853 as rk;
 pub mod solver;
 pub mod steady;
 
 pub use exact::{ExactSolver, Outputs};
 pub use params::{Derived, Initial, Params, Torque};
-pub use solver::{AllOutputs, Solver, SolverKind};
+pub use solver::{AllOutputs, Solve, Solver, SolverKind};

@@ -6,8 +6,9 @@ use super::exact::{ExactSolver, Outputs};
 use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
 use super::perturbation::{self, Expansion, PerturbationSolver};
-use super::rk::{Dop853, IntegrationError, Stats};
 use super::steady::{self, SteadySolver};
+use dop853::{Dop853, IntegrationError};
+use real_display::Short;
 
 /// Which solution of the equations of motion to compute.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -24,6 +25,24 @@ pub enum SolverKind {
 }
 
 impl SolverKind {
+    /// Every solver.
+    pub const ALL: [SolverKind; 4] = [
+        SolverKind::Exact,
+        SolverKind::Perturbation,
+        SolverKind::SteadyState,
+        SolverKind::PerturbationCorrected,
+    ];
+
+    /// The solver's code in a serialized state.
+    pub fn code(self) -> u64 {
+        match self {
+            SolverKind::Exact => 1,
+            SolverKind::Perturbation => 2,
+            SolverKind::SteadyState => 3,
+            SolverKind::PerturbationCorrected => 4,
+        }
+    }
+
     /// Refuses parameter sets for which this solution has no meaning (besides the
     /// physical ranges and relations that every solver needs).
     pub fn check(self, p: &Params) -> Result<(), String> {
@@ -62,6 +81,50 @@ pub struct AllOutputs {
     pub f_amplitude: f64,
 }
 
+/// What every solver offers, in one signature style: the parameters and their derived
+/// quantities, and the torque over the coming step (value, rate, start). [`Solver`]
+/// dispatches each method once.
+pub trait Solve {
+    /// Advances from `t` to `t_end`. On failure the state and `t` are left at the last
+    /// accepted step.
+    fn advance(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: impl Into<Torque>,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError>;
+    /// The motion outputs at the current state, for the torque at this instant.
+    fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> Outputs;
+    /// The time derivatives of the motion outputs at the current state: exact, by
+    /// forward-mode differentiation of the output formulas along the motion.
+    fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs;
+    /// The partial derivatives of the motion outputs by the torque value.
+    fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs;
+    /// The fundamental motion's speed [m/s].
+    fn fundamental_speed(&self, p: &Params, d: &Derived) -> f64;
+    /// The fundamental motion's speed and acceleration [m/s, m/s²] at this torque.
+    fn fundamental(&self, p: &Params, d: &Derived, torque: f64) -> (f64, f64) {
+        let v = self.fundamental_speed(p, d);
+        (v, acceleration(p, d, torque, v))
+    }
+    /// The integrator (its step-size memory and work counters).
+    fn integrator(&self) -> &Dop853;
+}
+
+/// `$body` with `$s` bound to the solver inside each variant.
+macro_rules! each {
+    ($solver:expr, $s:ident => $body:expr) => {
+        match $solver {
+            Solver::Exact($s) => $body,
+            Solver::Perturbation($s) => $body,
+            Solver::SteadyState($s) => $body,
+        }
+    };
+}
+
 impl Solver {
     /// The solver of the given kind at the initial state.
     pub fn new(kind: SolverKind, p: &Params, init: &Initial) -> Self {
@@ -89,8 +152,7 @@ impl Solver {
         }
     }
 
-    /// Advances from t to t_end at constant torque. On failure the state and `t` are
-    /// left at the last accepted step.
+    /// See [`Solve::advance`].
     pub fn advance(
         &mut self,
         p: &Params,
@@ -101,84 +163,164 @@ impl Solver {
         t_end: f64,
     ) -> Result<(), IntegrationError> {
         let torque = torque.into();
-        match self {
-            Solver::Exact(s) => s.advance(p, d, torque, rtol, t, t_end),
-            Solver::Perturbation(s) => s.advance(p, d, torque, rtol, t, t_end),
-            Solver::SteadyState(s) => s.advance(p, d, torque, rtol, t, t_end),
-        }
+        each!(self, s => s.advance(p, d, torque, rtol, t, t_end))
     }
 
     /// Every output at the current state, for the torque value (and rate) `torque` at
-    /// this instant.
+    /// this instant: the motion, and formula (17) at the fundamental speed.
     pub fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> AllOutputs {
         let torque = torque.into();
-        let m = torque.value;
-        let (motion, v_fund) = match self {
-            Solver::Exact(s) => (s.outputs(p, d, m), s.fundamental_speed()),
-            Solver::Perturbation(s) => (s.outputs(p, d, m), s.fundamental_speed(p, d)),
-            Solver::SteadyState(s) => (s.outputs(p, d, torque), s.motion.speed()),
-        };
+        let motion = each!(self, s => s.outputs(p, d, torque));
+        let v_fund = each!(self, s => s.fundamental_speed(p, d));
         AllOutputs {
             motion,
             v_fund,
-            x_amplitude: steady::x_amplitude_at(p, d, v_fund),
-            f_amplitude: steady::f_amplitude_at(p, d, v_fund),
+            x_amplitude: steady::x_amplitude(p, d, v_fund),
+            f_amplitude: steady::f_amplitude(p, d, v_fund),
         }
     }
 
-    /// The time derivatives of every output at the current state, for the torque value
-    /// and rate `torque` at this instant: exact, by forward-mode differentiation of the
-    /// output formulas along the motion.
+    /// The time derivatives of every output at the current state (the resonance
+    /// outputs along the fundamental motion).
     pub fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> AllOutputs {
-        let m = torque.value;
-        let (motion, v_fund, a_fund) = match self {
-            Solver::Exact(s) => {
-                let v = s.fundamental_speed();
-                (s.output_rates(p, d, torque), v, acceleration(p, d, m, v))
-            }
-            Solver::Perturbation(s) => {
-                let (v, a) = s.fundamental_motion(p, d, m);
-                (s.output_rates(p, d, torque), v, a)
-            }
-            Solver::SteadyState(s) => {
-                let v = s.motion.speed();
-                (s.output_rates(p, d, torque), v, acceleration(p, d, m, v))
-            }
-        };
+        let motion = each!(self, s => s.output_rates(p, d, torque));
+        let (v_fund, a_fund) = each!(self, s => s.fundamental(p, d, torque.value));
         let v = Dual::new(v_fund, a_fund);
         AllOutputs {
             motion,
             v_fund: a_fund,
-            x_amplitude: steady::x_amplitude_at(p, d, v).du,
-            f_amplitude: steady::f_amplitude_at(p, d, v).du,
+            x_amplitude: steady::x_amplitude(p, d, v).du,
+            f_amplitude: steady::f_amplitude(p, d, v).du,
         }
     }
 
     /// The partial derivatives of every output by the torque M at the current state
     /// (the resonance outputs follow the fundamental speed, a state: zero).
     pub fn torque_sensitivities(&self, p: &Params, d: &Derived, torque: Torque) -> AllOutputs {
-        let motion = match self {
-            Solver::Exact(s) => s.torque_sensitivities(p, d, torque.value),
-            Solver::Perturbation(s) => s.torque_sensitivities(p, d, torque.value),
-            Solver::SteadyState(s) => s.torque_sensitivities(p, d, torque),
-        };
         AllOutputs {
-            motion,
+            motion: each!(self, s => s.torque_sensitivities(p, d, torque)),
             ..Default::default()
         }
     }
 
-    /// The solver's integrator (its step-size memory and work counters).
-    pub fn integrator(&self) -> &Dop853 {
+    /// The solver's state as 64-bit words, for serialized FMU states: a code of its
+    /// kind first (so that the words describe their own layout, whatever the `solver`
+    /// variable says now), then each state vector by the bits of its reals and each
+    /// integrator's memory ([`Dop853::to_words`]).
+    pub fn to_words(&self, out: &mut impl FnMut(u64)) {
+        out(self.kind().code());
+        let mut ode = |y: &[f64], ig: &Dop853| {
+            y.iter().for_each(|x| out(x.to_bits()));
+            ig.to_words().into_iter().for_each(&mut *out);
+        };
         match self {
-            Solver::Exact(s) => &s.integrator,
-            Solver::Perturbation(s) => &s.integrator,
-            Solver::SteadyState(s) => &s.motion.integrator,
+            Solver::Exact(s) => {
+                ode(&s.y, &s.integrator);
+                ode(&s.fundamental.y, &s.fundamental.integrator);
+            }
+            Solver::Perturbation(s) => ode(&s.y, &s.integrator),
+            Solver::SteadyState(s) => ode(&s.motion.y, &s.motion.integrator),
         }
     }
 
-    /// Work counters of the solver's integrator.
-    pub fn stats(&self) -> Stats {
-        self.integrator().stats
+    /// Reads back [`Solver::to_words`], refusing an unknown kind, a real that is not
+    /// finite and an integrator memory [`Dop853::from_words`] refuses; `next` gives the
+    /// words (its error, say "truncated", passes through), `invalid` makes an error of a
+    /// refusal's message.
+    pub fn from_words<E>(
+        next: &mut impl FnMut() -> Result<u64, E>,
+        invalid: impl Fn(String) -> E,
+    ) -> Result<Solver, E> {
+        let code = next()?;
+        let kind = SolverKind::ALL
+            .into_iter()
+            .find(|k| k.code() == code)
+            .ok_or_else(|| invalid(format!("solver state code {code}")))?;
+        let mut ode = |y: &mut [f64]| -> Result<Dop853, E> {
+            for x in y.iter_mut() {
+                *x = f64::from_bits(next()?);
+                if !x.is_finite() {
+                    return Err(invalid(format!("a solver state value is {}", Short(*x))));
+                }
+            }
+            let mut w = [0u64; 4];
+            for x in &mut w {
+                *x = next()?;
+            }
+            Dop853::from_words(w).map_err(&invalid)
+        };
+        Ok(match kind {
+            SolverKind::Exact => {
+                let mut s = ExactSolver::default();
+                s.integrator = ode(&mut s.y)?;
+                s.fundamental.integrator = ode(&mut s.fundamental.y)?;
+                Solver::Exact(s)
+            }
+            SolverKind::Perturbation | SolverKind::PerturbationCorrected => {
+                let mut s = PerturbationSolver {
+                    y: [0.0; perturbation::N],
+                    integrator: Dop853::default(),
+                    expansion: if kind == SolverKind::Perturbation {
+                        Expansion::FirstOrder
+                    } else {
+                        Expansion::Corrected
+                    },
+                };
+                s.integrator = ode(&mut s.y)?;
+                Solver::Perturbation(s)
+            }
+            SolverKind::SteadyState => {
+                let mut s = SteadySolver::default();
+                s.motion.integrator = ode(&mut s.motion.y)?;
+                Solver::SteadyState(s)
+            }
+        })
+    }
+
+    /// See [`Solve::integrator`].
+    pub fn integrator(&self) -> &Dop853 {
+        each!(self, s => s.integrator())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn words(s: &Solver) -> Vec<u64> {
+        let mut w = Vec::new();
+        s.to_words(&mut |x| w.push(x));
+        w
+    }
+
+    fn read(w: &[u64]) -> Result<Solver, String> {
+        let mut it = w.iter().copied();
+        Solver::from_words(&mut || it.next().ok_or("truncated".to_string()), |m| m)
+    }
+
+    /// Each solver reads back as itself (after some steps), and the words refuse what
+    /// no solver wrote: an unknown kind, a NaN, too few words.
+    #[test]
+    fn words_round_trip_and_refuse_what_no_solver_wrote() {
+        let p = Params::default();
+        let d = p.derived();
+        let init = Initial {
+            v0: 5.0,
+            x0: 1e-4,
+            xdot0: 0.0,
+            phi0: 0.2,
+        };
+        for kind in SolverKind::ALL {
+            let mut s = Solver::new(kind, &p, &init);
+            let mut t = 0.0;
+            s.advance(&p, &d, 1500.0, 1e-8, &mut t, 0.5).unwrap();
+            let w = words(&s);
+            assert_eq!(read(&w).unwrap(), s, "{kind:?}");
+            assert!(read(&w[..w.len() - 1]).unwrap_err().contains("truncated"));
+            let mut bad = w.clone();
+            bad[1] = f64::NAN.to_bits();
+            assert!(read(&bad).unwrap_err().contains("NaN"), "{kind:?}");
+        }
+        assert!(read(&[9]).unwrap_err().contains("solver state code 9"));
     }
 }

@@ -267,10 +267,15 @@ fn store_impl(d: &Description) -> String {
         .collect();
     let (encode, decode): (String, String) = fields(d)
         .map(|v| {
-            let ty = rust_type(v);
+            let (ty, name) = (rust_type(v), &v.name);
+            // A real is decoded by name, so a non-finite one is refused naming it.
+            let decoded = match v.base_type {
+                BaseType::Real => format!("d.f64({name:?})"),
+                BaseType::Integer | BaseType::Enumeration => "d.i32()".into(),
+            };
             (
-                format!("        e.{ty}(self.{});\n", v.name),
-                format!("            {name}: d.{ty}({name:?})?,\n", name = v.name),
+                format!("        e.{ty}(self.{name});\n"),
+                format!("            {name}: {decoded}?,\n"),
             )
         })
         .unzip();

@@ -509,6 +509,7 @@ fn generated_items() {
         "            3 => self.mode = value,",
         "        e.i32(self.mode);",
         "            p: d.f64(\"p\")?,",
+        "            mode: d.i32()?,",
     ] {
         assert!(code.contains(item), "no {item:?} in\n{code}");
     }
