@@ -533,7 +533,13 @@ impl<'a> Parser<'a> {
     fn element(&mut self, a: Attrs, is_start: bool) -> Result<(), Error> {
         let element = a.element.clone();
         let parent = self.open.last().cloned().unwrap_or_default();
+        // Tools' annotations may hold any elements, Unknown and Item among them.
+        let annotated = self
+            .open
+            .iter()
+            .any(|e| e == "VendorAnnotations" || e == "Annotations");
         match (parent.as_str(), element.as_str()) {
+            _ if annotated => {}
             ("", "fmiModelDescription") => {
                 self.guid = a.get("guid").map(str::to_string);
                 self.model_name = a.text("modelName");
@@ -567,7 +573,7 @@ impl<'a> Parser<'a> {
                 a.required("name")?;
                 self.simple_type = Some(a);
             }
-            ("SimpleType", _) => {
+            ("SimpleType", "Real" | "Integer" | "Boolean" | "String" | "Enumeration") => {
                 let head = self.simple_type.take().ok_or_else(|| {
                     a.error(format_args!(
                         "a second type element, {}, in a SimpleType",
@@ -614,7 +620,7 @@ impl<'a> Parser<'a> {
                 }
                 self.variable = Some(a);
             }
-            ("ScalarVariable", _) => {
+            ("ScalarVariable", "Real" | "Integer" | "Boolean" | "String" | "Enumeration") => {
                 let head = self.variable.take().ok_or_else(|| {
                     a.error(format_args!(
                         "a second type element, {}, in a ScalarVariable",

@@ -199,6 +199,24 @@ fn typed_fields() {
 }
 
 #[test]
+fn annotations_are_skipped() {
+    let annotations =
+        r#"<Annotations><Tool name="t"><Unknown index="99"/><Item name="x"/></Tool></Annotations>"#;
+    let text = edited(
+        r#"<Real start="2" min="0" max="1e6"/>"#,
+        &format!(r#"<Real start="2" min="0" max="1e6"/>{annotations}"#),
+    )
+    .replace(
+        "</fmiModelDescription>",
+        &format!("<VendorAnnotations>{annotations}</VendorAnnotations></fmiModelDescription>"),
+    );
+    let mut d = Description::parse(&text).unwrap();
+    assert_ne!(d.guid, guid_of_template(MINI), "another text, another GUID");
+    d.guid = guid_of_template(MINI);
+    assert_eq!(d, Description::parse(MINI).unwrap());
+}
+
+#[test]
 fn a_packaged_description_keeps_its_guid() {
     let d = Description::parse(&MINI.replace("{{GUID}}", "{1234}")).unwrap();
     assert_eq!(d.guid, "{1234}");
