@@ -4,7 +4,12 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use crate::{bits, Api, Fmu, ERROR, OK};
+use std::ptr::{null, null_mut};
+
+use fmi_sys::fmi2::*;
+
+use crate::oracle::{self, allowed, tolerated, Set, F, INITIALIZED, REACHABLE};
+use crate::{bits, Api, Fmu, DISCARD, ERROR, OK};
 
 /// An FMU under test, described by what the generic checks need.
 #[derive(Clone, Copy)]
@@ -91,6 +96,292 @@ pub fn state_machine(s: &Subject) {
     );
     f.start();
     assert_eq!(f.step(0.0, s.h), OK, "{}", f.last_message());
+}
+
+/// An instance of `s` in `state`, one of the states these FMUs reach through the API.
+fn instance_in(s: &Subject, state: oracle::S) -> Fmu {
+    use oracle::S::*;
+    let f = s.fmu();
+    match state {
+        Instantiated => {}
+        InitializationMode => {
+            assert_eq!(f.setup(None), OK);
+            assert_eq!(f.enter_init(), OK, "{}", f.last_message());
+        }
+        StepComplete => f.start(),
+        StepFailed => {
+            // A tolerance no double can meet: the integrator's step size underflows
+            // (excited, so that the motion is not at rest and the error estimate not 0).
+            assert_eq!(f.setup(Some(1e-300)), OK);
+            assert_eq!(f.enter_init(), OK);
+            assert_eq!(f.exit_init(), OK, "{}", f.last_message());
+            s.excite(&f);
+            assert_eq!(f.step(0.0, 1.0), DISCARD, "{}", f.last_message());
+        }
+        Terminated => {
+            f.start();
+            assert_eq!(f.step(0.0, s.h), OK, "{}", f.last_message());
+            assert_eq!(f.terminate(), OK);
+        }
+        _ => unreachable!("{state:?} is not reachable through the API"),
+    }
+    f
+}
+
+/// One row of the state table: the C function a call starts with, the table's function
+/// it stands for, the states it is allowed in beyond the table's rule (all, or fewer for
+/// a fixed parameter), the status it returns where allowed, and the call.
+struct Row<'a> {
+    name: &'static str,
+    f: F,
+    within: Set,
+    status: fmi2Status,
+    call: Box<dyn Fn(&Fmu) -> fmi2Status + 'a>,
+}
+
+/// Every function of fmi2Functions.h that takes an instance, in every state an instance
+/// reaches, against the standard's Co-Simulation state table ([`oracle`], the testkit's
+/// one copy of it, written from the standard and not from `fmi_layer::state`): allowed
+/// calls return their status (fmi2Discard from fmi2GetStatus and the Integer and String
+/// status kinds: no step is ever pending), every other call returns fmi2Error and logs
+/// why; a refusal for the state names the function and the state. A fixed parameter is
+/// settable only before initialization ends; fmi2Terminate in Terminated is the
+/// documented no-op. fmi2FreeInstance works from every state (each instance is dropped).
+pub fn every_function_in_every_state(s: &Subject) {
+    use oracle::S::*;
+    let (input, output) = (s.inputs[0], s.outputs[0]);
+    let parameter_value = {
+        let f = instance_in(s, InitializationMode);
+        f.get1(s.parameter)
+    };
+    let time = |f: &Fmu| {
+        let mut t = 0.0;
+        let kind = fmi2StatusKind_fmi2LastSuccessfulTime;
+        unsafe { (f.api.get_real_status.unwrap())(f.c, kind, &mut t) };
+        t
+    };
+    let every = Set(u16::MAX);
+    let before_initialized = every.minus(INITIALIZED);
+    macro_rules! row {
+        ($name:literal, $f:expr, $status:expr, $call:expr) => {
+            row!($name, $f, every, $status, $call)
+        };
+        ($name:literal, $f:expr, $within:expr, $status:expr, $call:expr) => {
+            Row {
+                name: $name,
+                f: $f,
+                within: $within,
+                status: $status,
+                call: Box::new($call),
+            }
+        };
+    }
+    macro_rules! api {
+        ($f:ident . $name:ident) => {
+            $f.api.$name.unwrap()
+        };
+    }
+    let mut rows: Vec<Row> = vec![
+        row!("fmi2SetDebugLogging", F::SetDebugLogging, OK, |f| unsafe {
+            api!(f.set_debug_logging)(f.c, 1, 0, null())
+        }),
+        row!("fmi2SetupExperiment", F::SetupExperiment, OK, |f| f
+            .setup(Some(1e-6))),
+        row!(
+            "fmi2EnterInitializationMode",
+            F::EnterInitializationMode,
+            OK,
+            |f| f.enter_init()
+        ),
+        row!(
+            "fmi2ExitInitializationMode",
+            F::ExitInitializationMode,
+            OK,
+            |f| f.exit_init()
+        ),
+        row!("fmi2Terminate", F::Terminate, OK, |f| f.terminate()),
+        row!("fmi2Reset", F::Reset, OK, |f| f.reset()),
+        row!("fmi2GetReal", F::GetValues, OK, |f| f.try_get(&[output]).0),
+        row!("fmi2GetInteger", F::GetValues, OK, |f| unsafe {
+            api!(f.get_integer)(f.c, null(), 0, null_mut())
+        }),
+        row!("fmi2GetBoolean", F::GetValues, OK, |f| unsafe {
+            api!(f.get_boolean)(f.c, null(), 0, null_mut())
+        }),
+        row!("fmi2GetString", F::GetValues, OK, |f| unsafe {
+            api!(f.get_string)(f.c, null(), 0, null_mut())
+        }),
+        row!("fmi2SetReal", F::SetValues, OK, |f| f
+            .set(&[input], &s.excitation[..1])),
+        row!("fmi2SetReal", F::SetValues, before_initialized, OK, |f| f
+            .set(&[s.parameter], &[parameter_value])),
+        row!("fmi2SetInteger", F::SetValues, OK, |f| unsafe {
+            api!(f.set_integer)(f.c, null(), 0, null())
+        }),
+        row!("fmi2SetBoolean", F::SetValues, OK, |f| unsafe {
+            api!(f.set_boolean)(f.c, null(), 0, null())
+        }),
+        row!("fmi2SetString", F::SetValues, OK, |f| unsafe {
+            api!(f.set_string)(f.c, null(), 0, null())
+        }),
+        // The six FMU-state functions in one round trip; the first refusal ends it.
+        row!("fmi2GetFMUstate", F::FmuState, OK, |f| unsafe {
+            let mut st: fmi2FMUstate = null_mut();
+            let status = api!(f.get_fmu_state)(f.c, &mut st);
+            if status != OK {
+                return status;
+            }
+            let mut n = 0usize;
+            let mut all = vec![api!(f.serialized_fmu_state_size)(f.c, st, &mut n)];
+            let mut buf = vec![0 as std::ffi::c_char; n];
+            all.push(api!(f.serialize_fmu_state)(f.c, st, buf.as_mut_ptr(), n));
+            let mut back: fmi2FMUstate = null_mut();
+            all.push(api!(f.deserialize_fmu_state)(
+                f.c,
+                buf.as_ptr(),
+                n,
+                &mut back,
+            ));
+            all.push(api!(f.set_fmu_state)(f.c, back));
+            all.push(api!(f.free_fmu_state)(f.c, &mut back));
+            all.push(api!(f.free_fmu_state)(f.c, &mut st));
+            all.into_iter().max().unwrap()
+        }),
+        row!(
+            "fmi2GetDirectionalDerivative",
+            F::GetDirectionalDerivative,
+            OK,
+            |f| f.try_directional_derivative(&[output], &[input], &[1.0]).0
+        ),
+        row!(
+            "fmi2SetRealInputDerivatives",
+            F::SetRealInputDerivatives,
+            OK,
+            |f| f.set_input_derivatives(&[input], &[1], &[0.0])
+        ),
+        row!(
+            "fmi2GetRealOutputDerivatives",
+            F::GetRealOutputDerivatives,
+            OK,
+            |f| f.try_output_derivatives(&[output], &[1]).0
+        ),
+        row!("fmi2DoStep", F::DoStep, OK, |f| f.step(time(f), s.h)),
+        row!("fmi2CancelStep", F::CancelStep, OK, |f| unsafe {
+            api!(f.cancel_step)(f.c)
+        }),
+        row!("fmi2GetStatus", F::GetStatus, DISCARD, |f| unsafe {
+            let mut v = OK;
+            api!(f.get_status)(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut v)
+        }),
+        row!("fmi2GetRealStatus", F::GetStatus, OK, |f| unsafe {
+            let mut t = 0.0;
+            api!(f.get_real_status)(f.c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut t)
+        }),
+        row!("fmi2GetIntegerStatus", F::GetStatus, DISCARD, |f| unsafe {
+            let mut i = 0;
+            api!(f.get_integer_status)(f.c, fmi2StatusKind_fmi2DoStepStatus, &mut i)
+        }),
+        row!("fmi2GetBooleanStatus", F::GetStatus, OK, |f| unsafe {
+            let mut b = 0;
+            api!(f.get_boolean_status)(f.c, fmi2StatusKind_fmi2Terminated, &mut b)
+        }),
+        row!("fmi2GetStringStatus", F::GetStatus, DISCARD, |f| unsafe {
+            let mut p: fmi2String = null();
+            api!(f.get_string_status)(f.c, fmi2StatusKind_fmi2PendingStatus, &mut p)
+        }),
+    ];
+    // A Co-Simulation FMU has no Model Exchange states: refused everywhere.
+    rows.extend([
+        row!("fmi2EnterEventMode", F::ModelExchange, OK, |f| unsafe {
+            api!(f.enter_event_mode)(f.c)
+        }),
+        row!("fmi2NewDiscreteStates", F::ModelExchange, OK, |f| unsafe {
+            let mut info = fmi2EventInfo::default();
+            api!(f.new_discrete_states)(f.c, &mut info)
+        }),
+        row!(
+            "fmi2EnterContinuousTimeMode",
+            F::ModelExchange,
+            OK,
+            |f| unsafe { api!(f.enter_continuous_time_mode)(f.c) }
+        ),
+        row!(
+            "fmi2CompletedIntegratorStep",
+            F::ModelExchange,
+            OK,
+            |f| unsafe {
+                let (mut a, mut b) = (0, 0);
+                api!(f.completed_integrator_step)(f.c, 0, &mut a, &mut b)
+            }
+        ),
+        row!("fmi2SetTime", F::ModelExchange, OK, |f| unsafe {
+            api!(f.set_time)(f.c, 0.0)
+        }),
+        row!(
+            "fmi2SetContinuousStates",
+            F::ModelExchange,
+            OK,
+            |f| unsafe {
+                let x = [0.0; 4];
+                api!(f.set_continuous_states)(f.c, x.as_ptr(), 4)
+            }
+        ),
+        row!("fmi2GetDerivatives", F::ModelExchange, OK, |f| unsafe {
+            let mut x = [0.0; 4];
+            api!(f.get_derivatives)(f.c, x.as_mut_ptr(), 4)
+        }),
+        row!("fmi2GetEventIndicators", F::ModelExchange, OK, |f| unsafe {
+            let mut x = [0.0; 4];
+            api!(f.get_event_indicators)(f.c, x.as_mut_ptr(), 0)
+        }),
+        row!(
+            "fmi2GetContinuousStates",
+            F::ModelExchange,
+            OK,
+            |f| unsafe {
+                let mut x = [0.0; 4];
+                api!(f.get_continuous_states)(f.c, x.as_mut_ptr(), 4)
+            }
+        ),
+        row!(
+            "fmi2GetNominalsOfContinuousStates",
+            F::ModelExchange,
+            OK,
+            |f| unsafe {
+                let mut x = [0.0; 4];
+                api!(f.get_nominals_of_continuous_states)(f.c, x.as_mut_ptr(), 4)
+            }
+        ),
+    ]);
+    for row in &rows {
+        let allowed_in = allowed(row.f).and(row.within).or(tolerated(row.f));
+        for state in oracle::ALL {
+            if !REACHABLE.has(state) {
+                continue;
+            }
+            let f = instance_in(s, state);
+            f.clear_logs();
+            let got = (row.call)(&f);
+            let what = format!("{} in {state:?}", row.name);
+            if allowed_in.has(state) {
+                assert_eq!(got, row.status, "{what}: {}", f.last_message());
+                continue;
+            }
+            assert_eq!(got, ERROR, "{what} must be refused");
+            let msg = f.last_message();
+            if allowed(row.f).has(state) || row.f == F::ModelExchange {
+                // Refused for another reason than the state (a fixed parameter after
+                // initialization, a Model Exchange function): a log line says which.
+                assert!(!msg.is_empty(), "{what}: refused without a log line");
+            } else {
+                assert_eq!(
+                    msg,
+                    format!("{} may not be called in state {state:?}", row.name),
+                    "{what}"
+                );
+            }
+        }
+    }
 }
 
 /// Every communication step size > 0 works before and after any other, also after

@@ -18,6 +18,7 @@
 
 pub mod checks;
 pub mod fuzz;
+pub mod oracle;
 
 use std::ffi::{c_char, c_void, CStr, CString};
 use std::sync::Mutex;
@@ -90,6 +91,10 @@ macro_rules! conformance_tests {
         #[test]
         fn state_machine() {
             $crate::checks::state_machine(&$subject);
+        }
+        #[test]
+        fn every_function_in_every_state() {
+            $crate::checks::every_function_in_every_state(&$subject);
         }
         #[test]
         fn refused_calls_change_nothing() {

@@ -1,5 +1,5 @@
 //! The project's own fuzz harness: random call sequences of every fmi2 function, checked
-//! against the standard's Co-Simulation state table ([`oracle`], written from the
+//! against the standard's Co-Simulation state table ([`crate::oracle`], written from the
 //! standard, not from the layer's masks) and a list of invariants; and mutated
 //! serialized FMU states fed to fmi2DeSerializeFMUstate ([`states`]).
 //!
@@ -36,8 +36,6 @@
 //! - `message`: no log message prints a real in 25 or more digits, nor Rust's `Some(`.
 //! - `harness`: the harness's own assumptions (the forger understands the envelope).
 
-pub mod oracle;
-
 use std::ffi::{c_char, CStr};
 use std::ptr::{null, null_mut};
 
@@ -47,7 +45,7 @@ use fmi_sys::fmi2::*;
 use crate::{Api, Fmu, DISCARD, ERROR, OK};
 
 const WARNING: fmi2Status = fmi2Status_fmi2Warning;
-use oracle::{allowed, may_discard, tolerated, Set, F, INITIALIZED, REACHABLE, S};
+use crate::oracle::{allowed, may_discard, tolerated, Set, F, INITIALIZED, REACHABLE, S};
 
 /// One FMU as the harness sees it.
 #[derive(Clone, Copy)]

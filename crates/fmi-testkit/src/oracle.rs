@@ -1,6 +1,8 @@
 //! The FMI 2.0 Co-Simulation state machine as the standard tabulates it (FMI 2.0.4,
 //! section 4.2.4, "calling sequence" table), written from the standard and not from
-//! `fmi_layer::state`, whose masks are the implementation under test.
+//! `fmi_layer::state`, whose masks are the implementation under test. The testkit's one
+//! copy of the table: [`crate::checks::every_function_in_every_state`] and the fuzz
+//! harness both ask it.
 //!
 //! The oracle tracks a *set* of states an instance may be in: one state after ordinary
 //! calls, several after restoring a deserialized state whose code the importer cannot
@@ -54,6 +56,10 @@ impl Set {
     pub const fn and(self, o: Set) -> Set {
         Set(self.0 & o.0)
     }
+    /// Union.
+    pub const fn or(self, o: Set) -> Set {
+        Set(self.0 | o.0)
+    }
     /// Difference.
     pub const fn minus(self, o: Set) -> Set {
         Set(self.0 & !o.0)
@@ -93,7 +99,8 @@ impl std::fmt::Display for Set {
     }
 }
 
-const ALL: [S; 9] = [
+/// Every state of the table, in its order.
+pub const ALL: [S; 9] = [
     S::Instantiated,
     S::InitializationMode,
     S::StepComplete,
