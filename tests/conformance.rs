@@ -1,11 +1,11 @@
 //! WheelsetBogie under the repository's generic conformance checks (fmi-testkit), the
 //! same that TractionDrive and TractionControl pass. Default solver (exact); the solver
-//! choice is covered by solvers.rs and derivatives.rs.
+//! choice is covered by solvers.rs and derivatives.rs, and here by the allocation check.
 
 mod common;
 
 use fmi_testkit::checks::{self, Subject};
-use wheelset_bogie::wheelset::variables::{vr, GUID};
+use wheelset_bogie::wheelset::variables::{solver, vr, GUID};
 
 const S: Subject = Subject {
     api: fmi_testkit::api!(wheelset_bogie),
@@ -30,6 +30,18 @@ const S: Subject = Subject {
 };
 
 fmi_testkit::conformance_tests!(S);
+fmi_testkit::counting_allocator!();
+
+/// fmi2DoStep allocates nothing under every solver (each its own code path).
+#[test]
+fn do_step_allocates_nothing_under_every_solver() {
+    for &(name, kind) in solver::ITEMS {
+        let f = S.fmu();
+        assert_eq!(f.set_int(&[vr::solver], &[kind]), fmi_testkit::OK, "{name}");
+        f.start();
+        checks::do_step_allocates_nothing_in(&S, &f, &ALLOCATIONS);
+    }
+}
 
 /// 1 s into the run-up (k0 = 200 steps of 5 ms).
 #[test]

@@ -749,9 +749,21 @@ pub fn directional_derivatives_match_finite_differences(s: &Subject, k0: usize, 
 
 /// fmi2DoStep (with inputs and their rates set and outputs read every step, as a master
 /// does) allocates nothing. `allocations` is the test binary's global allocation
-/// counter (see [`Counting`]); run this in a test binary of its own.
+/// counter ([`Counting`], installed by [`crate::counting_allocator!`]); it counts only
+/// the watched thread, so the binary may run other tests beside this one.
 pub fn do_step_allocates_nothing(s: &Subject, allocations: &AtomicUsize) {
-    let f = s.started(1);
+    let f = s.fmu();
+    f.start();
+    do_step_allocates_nothing_in(s, &f, allocations);
+}
+
+/// [`do_step_allocates_nothing`] on an instance the caller has configured and started
+/// (standing at t = 0): for a model whose parameters choose among code paths, such as
+/// WheelsetBogie's solvers.
+pub fn do_step_allocates_nothing_in(s: &Subject, f: &Fmu, allocations: &AtomicUsize) {
+    s.excite(f);
+    // The first step picks the integrator's initial step size; count after it.
+    s.run(f, 0, 1);
     let orders = vec![1; s.inputs.len()];
     let mut values = s.excitation.to_vec();
     let mut out = vec![0.0; s.outputs.len()];

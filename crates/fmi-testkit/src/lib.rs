@@ -127,6 +127,33 @@ macro_rules! conformance_tests {
     };
 }
 
+/// `static ALLOCATIONS: AtomicUsize` and the test binary's global allocator, a
+/// [`checks::Counting`] that counts into it, for [`checks::do_step_allocates_nothing`]:
+/// `fmi_testkit::counting_allocator!();` once in a test file.
+#[macro_export]
+macro_rules! counting_allocator {
+    () => {
+        static ALLOCATIONS: ::std::sync::atomic::AtomicUsize =
+            ::std::sync::atomic::AtomicUsize::new(0);
+        #[global_allocator]
+        static COUNTING_ALLOCATOR: $crate::checks::Counting =
+            $crate::checks::Counting(&ALLOCATIONS);
+    };
+}
+
+/// [`counting_allocator!`] and a `#[test]` that fmi2DoStep allocates nothing, for a
+/// [`checks::Subject`] constant: `fmi_testkit::allocation_test!(S);` in a test file.
+#[macro_export]
+macro_rules! allocation_test {
+    ($subject:path) => {
+        $crate::counting_allocator!();
+        #[test]
+        fn do_step_allocates_nothing() {
+            $crate::checks::do_step_allocates_nothing(&$subject, &ALLOCATIONS);
+        }
+    };
+}
+
 /// The [`Api`] of a model crate that called `fmi_layer::export_fmi2!`:
 /// `fmi_testkit::api!(traction_drive)`.
 #[macro_export]

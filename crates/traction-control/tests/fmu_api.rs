@@ -19,6 +19,7 @@ const S: Subject = Subject {
 };
 
 fmi_testkit::conformance_tests!(S);
+fmi_testkit::allocation_test!(S);
 
 #[test]
 fn output_derivatives_match_finite_differences() {

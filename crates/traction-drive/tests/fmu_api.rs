@@ -27,6 +27,7 @@ const S: Subject = Subject {
 };
 
 fmi_testkit::conformance_tests!(S);
+fmi_testkit::allocation_test!(S);
 
 /// In the middle of the torsional transient (t = 20 ms, M swinging at 21 Hz).
 #[test]
