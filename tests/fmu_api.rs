@@ -1,5 +1,6 @@
-//! The FMU through its C ABI, as an importer sees it: values, FMU state, reset,
-//! instances side by side, bad input, logging.
+//! The FMU through its C ABI, as an importer sees it: values, bad input, logging; what
+//! fmi-testkit checks for every FMU (FMU state, reset, instances side by side, the state
+//! table) is in conformance.rs.
 
 mod common;
 
@@ -44,165 +45,6 @@ fn calculated_parameters_in_initialization_mode_follow_the_parameters() {
     );
     // F at t = 0 is the pure-rolling balance at the initial state.
     assert!(f.get1(vr::F).is_finite());
-}
-
-#[test]
-fn fmu_state_restore_reproduces_the_run_bit_for_bit() {
-    let f = Fmu::new();
-    f.start();
-    f.run(0, H, 300);
-    let s = f.get_state();
-    let a = f.run(300, H, 200);
-    assert_eq!(f.set_state(s), OK);
-    let b = f.run(300, H, 200);
-    assert_eq!(bits(&a), bits(&b));
-    // Overwriting an existing state object works too.
-    let mut s2 = s.0;
-    assert_eq!(unsafe { fmu::fmi2GetFMUstate(f.c, &mut s2) }, OK);
-    assert_eq!(s2, s.0);
-    f.free_state(s);
-}
-
-#[test]
-fn serialized_state_restores_in_another_instance_bit_for_bit() {
-    let a = Fmu::new();
-    a.start();
-    a.run(0, H, 250);
-    let s = a.get_state();
-    let bytes = a.serialize(s);
-    let ra = a.run(250, H, 300);
-
-    let b = Fmu::new();
-    let st = b.deserialize(&bytes).expect("deserialize");
-    assert_eq!(b.set_state(st), OK);
-    let rb = b.run(250, H, 300);
-    assert_eq!(bits(&ra), bits(&rb));
-    b.free_state(st);
-    a.free_state(s);
-}
-
-/// FNV-1a 64, the layout's checksum, written again here so the test can forge states.
-fn fnv(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
-fn reseal(bytes: &mut [u8]) {
-    let n = bytes.len() - 8;
-    let sum = fnv(&bytes[..n]);
-    bytes[n..].copy_from_slice(&sum.to_le_bytes());
-}
-
-#[test]
-fn bad_serialized_states_are_refused_and_change_nothing() {
-    let f = Fmu::new();
-    f.start();
-    f.run(0, H, 100);
-    let s = f.get_state();
-    let good = f.serialize(s);
-    let expected = {
-        let g = Fmu::new();
-        g.start();
-        g.run(0, H, 200)[100..].to_vec()
-    };
-
-    let mut cases: Vec<(&str, Vec<u8>)> = vec![
-        ("empty", vec![]),
-        ("truncated", good[..good.len() / 2].to_vec()),
-        ("one byte short", good[..good.len() - 1].to_vec()),
-        ("trailing byte", [good.clone(), vec![0]].concat()),
-    ];
-    let mut flipped = good.clone();
-    flipped[good.len() / 2] ^= 0x01;
-    cases.push(("corrupted", flipped));
-    // Another FMU's state: the GUID's first hex digit changed, checksum made to match.
-    let mut foreign = good.clone();
-    let at = 16 + 1;
-    foreign[at] = if foreign[at] == b'0' { b'1' } else { b'0' };
-    reseal(&mut foreign);
-    cases.push(("foreign GUID", foreign));
-    // A NaN where the first real of the payload (the torque M) is, checksum made to match.
-    let mut nan = good.clone();
-    let payload = 16 + GUID.len() + 8;
-    let first_real = payload + 8 + 8 + 8 + 1;
-    nan[first_real..first_real + 8].copy_from_slice(&f64::NAN.to_le_bytes());
-    reseal(&mut nan);
-    cases.push(("NaN", nan));
-
-    for (what, bytes) in &cases {
-        f.clear_logs();
-        assert_eq!(f.deserialize(bytes), Err(ERROR), "{what}");
-        let msg = f.last_error();
-        assert!(msg.starts_with("fmi2DeSerializeFMUstate"), "{what}: {msg}");
-    }
-    // The instance is exactly where it was.
-    let after = f.run(100, H, 100);
-    assert_eq!(bits(&after), bits(&expected));
-    f.free_state(s);
-}
-
-#[test]
-fn reset_gives_a_run_bit_identical_to_a_fresh_instance() {
-    let fresh = reference_run(300);
-    let f = Fmu::new();
-    assert_eq!(f.setup(Some(1e-4)), OK);
-    assert_eq!(f.enter_init(), OK);
-    assert_eq!(f.set(&[vr::e, vr::v0], &[1e-3, 5.0]), OK);
-    assert_eq!(f.exit_init(), OK);
-    f.run(0, H, 77);
-    assert_eq!(f.reset(), OK);
-    f.start();
-    assert_eq!(bits(&f.run(0, H, 300)), bits(&fresh));
-}
-
-#[test]
-fn two_interleaved_instances_give_what_each_gives_alone() {
-    let alone_a = reference_run(200);
-    let alone_b = {
-        let g = Fmu::new();
-        assert_eq!(g.set(&[vr::e], &[2e-3]), OK);
-        g.start();
-        g.run(0, H, 200)
-    };
-    let a = Fmu::new();
-    let b = Fmu::new();
-    assert_eq!(b.set(&[vr::e], &[2e-3]), OK);
-    a.start();
-    b.start();
-    let (mut ra, mut rb) = (vec![], vec![]);
-    for k in 0..200 {
-        let t = k as f64 * H;
-        assert_eq!(a.step(t, H), OK);
-        assert_eq!(b.step(t, H), OK);
-        ra.push(a.get(&OUTPUTS));
-        rb.push(b.get(&OUTPUTS));
-    }
-    assert_eq!(bits(&ra), bits(&alone_a));
-    assert_eq!(bits(&rb), bits(&alone_b));
-    assert_ne!(bits(&ra), bits(&rb));
-}
-
-#[test]
-fn instances_on_threads_give_what_they_give_alone() {
-    let alone = reference_run(300);
-    // Instantiated on this thread, stepped on others (as libcosim does).
-    let fmus: Vec<Fmu> = (0..4).map(|_| Fmu::new()).collect();
-    let handles: Vec<_> = fmus
-        .into_iter()
-        .map(|f| {
-            std::thread::spawn(move || {
-                f.start();
-                f.run(0, H, 300)
-            })
-        })
-        .collect();
-    for h in handles {
-        assert_eq!(bits(&h.join().unwrap()), bits(&alone));
-    }
 }
 
 #[test]
@@ -421,8 +263,7 @@ fn solver_failure_is_a_discard_at_the_last_good_point() {
 }
 
 #[test]
-fn wrong_guid_and_model_exchange_are_refused_at_instantiation() {
-    assert!(Fmu::try_new("x", "{00000000-0000-0000-0000-000000000000}", true).is_none());
+fn model_exchange_and_null_arguments_are_refused_at_instantiation() {
     let c = unsafe {
         fmu::fmi2Instantiate(
             c"x".as_ptr(),
@@ -552,8 +393,6 @@ fn model_exchange_and_undeclared_capabilities_refuse_with_a_log_line() {
         "{}",
         f.last_error()
     );
-    assert_eq!(unsafe { fmu::fmi2SetTime(f.c, 0.0) }, ERROR);
-    assert_eq!(unsafe { fmu::fmi2CancelStep(f.c) }, ERROR);
     // Null instance pointers never crash.
     assert_eq!(
         unsafe { fmu::fmi2DoStep(std::ptr::null_mut(), 0.0, 0.1, 0) },

@@ -172,6 +172,13 @@ fn forged_parameters_are_refused_and_calculated_ones_recomputed() {
         f.last_message()
     );
 
+    assert_eq!(f.deserialize(&forged(&|v| v.M = f64::NAN)), Err(ERROR));
+    assert!(
+        f.last_message().contains("non-finite value for M"),
+        "{}",
+        f.last_message()
+    );
+
     assert_eq!(f.deserialize(&forged(&|v| v.M = 1e300)), Err(ERROR));
     assert!(
         f.last_message().contains("M = 1e300"),

@@ -22,7 +22,8 @@ pub struct Subject {
     pub inputs: &'static [u32],
     /// Every Real output.
     pub outputs: &'static [u32],
-    /// A value reference that is neither (a parameter), for the refusal checks.
+    /// A fixed Real parameter (neither input nor output), for the refusal checks; 1.5
+    /// times its start value must be a valid value that changes the run.
     pub parameter: u32,
     /// The (output, input) pairs that ModelStructure declares; every other pair's
     /// partial derivative must be exactly zero.
@@ -47,6 +48,25 @@ impl Subject {
         f.start();
         self.excite(&f);
         f.run(0, self.h, k0, self.outputs);
+        f
+    }
+
+    /// A started instance like [`Subject::started`] (k0 = 0) with a tolerance of 1e-4 and
+    /// the parameter at 1.5 times its start value: a run that differs from the default
+    /// one in everything an importer sets before initialization.
+    pub fn started_changed(&self) -> Fmu {
+        let f = self.fmu();
+        assert_eq!(f.setup(Some(1e-4)), OK);
+        assert_eq!(f.enter_init(), OK, "{}", f.last_message());
+        let p = f.get1(self.parameter);
+        assert_eq!(
+            f.set(&[self.parameter], &[1.5 * p]),
+            OK,
+            "{}",
+            f.last_message()
+        );
+        assert_eq!(f.exit_init(), OK, "{}", f.last_message());
+        self.excite(&f);
         f
     }
 
@@ -458,6 +478,13 @@ pub fn forged_states_are_refused(s: &Subject) {
         snapshot::wrap(&p, s.guid)
     };
     assert!(f.deserialize(&forge(&|_| ())).is_ok(), "the unforged state");
+    let foreign = snapshot::wrap(payload, "{00000000-0000-0000-0000-000000000000}");
+    assert_eq!(f.deserialize(&foreign), Err(ERROR), "another FMU's state");
+    let m = f.last_message();
+    assert!(
+        m.starts_with("fmi2DeSerializeFMUstate") && m.contains("another FMU"),
+        "{m}"
+    );
     // Payload: instance state code (u64), time, last successful time, ...
     for code in [0u64, 8, 32, 128, 256, 3] {
         let bad = forge(&|p| p[..8].copy_from_slice(&code.to_le_bytes()));
@@ -583,7 +610,19 @@ pub fn fmu_state_round_trip(s: &Subject) {
         "the serialized state did not restore the run"
     );
 
-    // Damaged bytes: truncated, one bit flipped anywhere, trailing garbage.
+    // fmi2GetFMUstate on an existing state overwrites it in place.
+    let mut p = state.0;
+    assert_eq!(unsafe { (f.api.get_fmu_state.unwrap())(f.c, &mut p) }, OK);
+    assert_eq!(
+        p, state.0,
+        "fmi2GetFMUstate did not reuse the existing state"
+    );
+    let now = f.get_state();
+    assert_eq!(f.serialize(state), f.serialize(now), "not overwritten");
+    f.free_state(now);
+
+    // Damaged bytes: none, truncated, one bit flipped anywhere, trailing garbage.
+    assert!(g.deserialize(&[]).is_err(), "no bytes");
     assert!(
         g.deserialize(&bytes[..bytes.len() - 1]).is_err(),
         "truncated"
@@ -605,12 +644,14 @@ pub fn fmu_state_round_trip(s: &Subject) {
     g.free_state(restored);
 }
 
-/// fmi2Reset gives start values back: a run after it equals one on a fresh instance.
+/// fmi2Reset gives start values back: a run after it equals one on a fresh instance,
+/// also when the tolerance, the parameter, the inputs and their rates were changed.
 pub fn reset_reproduces_a_fresh_run(s: &Subject) {
     let n = 80;
     let fresh = s.started(0);
     let want = s.run(&fresh, 0, n);
-    let f = s.started(n / 2);
+    let f = s.started_changed();
+    s.run(&f, 0, n / 2);
     assert_eq!(
         f.set_input_derivatives(s.inputs, &vec![1; s.inputs.len()], s.rates),
         OK
@@ -625,15 +666,39 @@ pub fn reset_reproduces_a_fresh_run(s: &Subject) {
     );
 }
 
-/// Instances are independent: runs on several threads at once equal one alone.
+/// Instances are independent: two interleaved on one thread, one with the parameter
+/// changed, give what each gives alone; runs on several threads at once (instantiated
+/// on this thread and stepped on others, as libcosim does) equal one alone.
 pub fn instances_are_independent_across_threads(s: &Subject) {
     let n = 100;
     let alone = s.run(&s.started(0), 0, n);
-    let runs: Vec<_> = (0..4)
-        .map(|_| {
+    let alone_changed = s.run(&s.started_changed(), 0, n);
+    assert_ne!(
+        bits(&alone),
+        bits(&alone_changed),
+        "the parameter changes nothing"
+    );
+    let (a, b) = (s.started(0), s.started_changed());
+    let (mut ra, mut rb) = (vec![], vec![]);
+    for k in 0..n {
+        ra.extend(s.run(&a, k, 1));
+        rb.extend(s.run(&b, k, 1));
+    }
+    assert_eq!(bits(&ra), bits(&alone), "interleaved with another instance");
+    assert_eq!(
+        bits(&rb),
+        bits(&alone_changed),
+        "interleaved with another instance"
+    );
+
+    let fmus: Vec<Fmu> = (0..4).map(|_| s.fmu()).collect();
+    let runs: Vec<_> = fmus
+        .into_iter()
+        .map(|f| {
             let s = *s;
             std::thread::spawn(move || {
-                let f = s.started(0);
+                f.start();
+                s.excite(&f);
                 bits(&f.run(0, s.h, n, s.outputs))
             })
         })
