@@ -1,12 +1,11 @@
 //! The solvers against what is known independently of them: closed forms of the
 //! linear cases (every dynamic solver), the momentum balance, the fundamental motion's
-//! tanh solution (every solver's `v_fund`), and the paper's formula (17) at constant
-//! speed, below, at and above resonance.
+//! tanh solution (every solver's `v_fund`). Formula (17) against the exact model at
+//! constant speed is `steady::tests::steady_state_matches_exact_at_constant_speed`.
 
 // Reference formulas in tests may use std's maths: only the models' own code must be
 // bit-identical across platforms (see clippy.toml).
 #![allow(clippy::disallowed_methods)]
-#![allow(clippy::needless_range_loop)] // index-style linear algebra reads better here
 
 use wheelset_bogie::model::fundamental::closed_form;
 use wheelset_bogie::model::{AllOutputs, ExactSolver, Initial, Params, Solver, SolverKind};
@@ -192,82 +191,4 @@ fn centre_of_mass_follows_the_tanh_fundamental_motion() {
         worst < 1e-6,
         "relative deviation from the tanh solution {worst:e}"
     );
-}
-
-/// Least-squares fit x ≈ m + A cos φw + B sin φw on the wheel phase φw = x2/R.
-fn fit_on_wheel_phase(p: &Params, samples: &[(f64, [f64; 4])]) -> (f64, f64, f64) {
-    // Normal equations of the 3-parameter linear model.
-    let mut n = [[0.0f64; 3]; 3];
-    let mut b = [0.0f64; 3];
-    for (_, y) in samples {
-        let phi = (y[0] + y[2]) / p.r;
-        let basis = [1.0, phi.cos(), phi.sin()];
-        for i in 0..3 {
-            for j in 0..3 {
-                n[i][j] += basis[i] * basis[j];
-            }
-            b[i] += basis[i] * y[2];
-        }
-    }
-    // Gaussian elimination (3×3, well conditioned over many periods).
-    for c in 0..3 {
-        for r in c + 1..3 {
-            let f = n[r][c] / n[c][c];
-            for k in c..3 {
-                n[r][k] -= f * n[c][k];
-            }
-            b[r] -= f * b[c];
-        }
-    }
-    let mut x = [0.0; 3];
-    for r in (0..3).rev() {
-        let s: f64 = (r + 1..3).map(|k| n[r][k] * x[k]).sum();
-        x[r] = (b[r] - s) / n[r][r];
-    }
-    (x[0], x[1], x[2])
-}
-
-/// Formula (17) at constant speed (M = c R v², so a = 0): amplitude and phase of the
-/// exact model's steady oscillation within 1e-3 relative.
-#[test]
-fn formula_17_amplitude_and_phase_at_constant_speed() {
-    let p = Params::default();
-    let d = p.derived();
-    for ratio in [0.6, 0.9, 1.0, 1.1, 1.5] {
-        let v = ratio * d.v_res;
-        let torque = p.c * p.r * v * v;
-        let x_mean = d.delta * v * v / (p.r * d.omega1_sq);
-        let init = Initial {
-            v0: v,
-            x0: x_mean,
-            xdot0: 0.0,
-            phi0: 0.0,
-        };
-        let all = run_to(&p, init, torque, 1e-10, 30.0, 0.002);
-        let window: Vec<_> = all.into_iter().filter(|(t, _)| *t >= 20.0).collect();
-        let v_mean = window.iter().map(|(_, y)| y[1]).sum::<f64>() / window.len() as f64;
-        let (m, a, b) = fit_on_wheel_phase(&p, &window);
-        let rv = p.r * v_mean;
-        let den = ((p.r * p.r * d.omega_sq - v_mean * v_mean).powi(2)
-            + (p.r * d.kappa * v_mean).powi(2))
-        .sqrt();
-        let amp17 = d.epsilon * p.r * v_mean * v_mean / den;
-        let phi17 = (rv * d.kappa).atan2(p.r * p.r * d.omega_sq - v_mean * v_mean);
-        let amp = a.hypot(b);
-        let phase = b.atan2(a);
-        let amp_err = (amp - amp17).abs() / amp17;
-        let phase_err = (phase - phi17).abs() / phi17;
-        let mean17 = d.delta * v_mean * v_mean / (p.r * d.omega1_sq);
-        eprintln!(
-            "v/v_res {ratio}: amplitude {amp:.6e} vs (17) {amp17:.6e} (rel {amp_err:.1e}), phase {phase:.6} vs {phi17:.6} (rel {phase_err:.1e}), mean {m:.4e} vs {mean17:.4e}"
-        );
-        assert!(
-            amp_err < 1e-3,
-            "v/v_res = {ratio}: amplitude off by {amp_err:e}"
-        );
-        assert!(
-            phase_err < 1e-3,
-            "v/v_res = {ratio}: phase off by {phase_err:e}"
-        );
-    }
 }

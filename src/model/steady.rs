@@ -262,59 +262,27 @@ mod tests {
     use crate::model::exact::ExactSolver;
     use crate::model::perturbation::PerturbationSolver;
 
-    /// Least-squares fit of `y` on the columns (1, t, cos θ, sin θ); returns the
-    /// (cos, sin) coefficients (c1, c2): y ≈ … + c1 cos θ + c2 sin θ, i.e. amplitude
+    /// Least-squares fit of `y` on the columns (1, t, cos θ, sin θ), without t unless
+    /// `with_trend`, by QR (normal equations would square the condition number); returns
+    /// the (cos, sin) coefficients (c1, c2): y ≈ … + c1 cos θ + c2 sin θ, i.e. amplitude
     /// √(c1² + c2²) and phase lag atan2(c2, c1) for a signal A cos(θ − φ).
-    #[allow(clippy::needless_range_loop)]
     fn fit(t: &[f64], theta: &[f64], y: &[f64], with_trend: bool) -> (f64, f64) {
-        const M: usize = 4;
-        let mut ata = [[0.0f64; M]; M];
-        let mut aty = [0.0f64; M];
-        let t0 = t[0];
-        let span = t[t.len() - 1] - t0;
-        for i in 0..t.len() {
-            let tt = if with_trend { (t[i] - t0) / span } else { 0.0 };
-            let row = [1.0, tt, theta[i].cos(), theta[i].sin()];
-            for j in 0..M {
-                aty[j] += row[j] * y[i];
-                for k in 0..M {
-                    ata[j][k] += row[j] * row[k];
-                }
-            }
-        }
-        if !with_trend {
-            // Drop the trend column: make its equation trivial.
-            for k in 0..M {
-                ata[1][k] = 0.0;
-                ata[k][1] = 0.0;
-            }
-            ata[1][1] = 1.0;
-            aty[1] = 0.0;
-        }
-        // Gaussian elimination with partial pivoting.
-        for col in 0..M {
-            let piv = (col..M)
-                .max_by(|&a, &b| ata[a][col].abs().total_cmp(&ata[b][col].abs()))
-                .unwrap();
-            ata.swap(col, piv);
-            aty.swap(col, piv);
-            for row in col + 1..M {
-                let f = ata[row][col] / ata[col][col];
-                for k in col..M {
-                    ata[row][k] -= f * ata[col][k];
-                }
-                aty[row] -= f * aty[col];
-            }
-        }
-        let mut sol = [0.0f64; M];
-        for row in (0..M).rev() {
-            let mut acc = aty[row];
-            for k in row + 1..M {
-                acc -= ata[row][k] * sol[k];
-            }
-            sol[row] = acc / ata[row][row];
-        }
-        (sol[2], sol[3])
+        let (t0, span) = (t[0], t[t.len() - 1] - t[0]);
+        let cols = if with_trend { 4 } else { 3 };
+        let rows = (0..t.len()).flat_map(|i| {
+            let trend = with_trend.then_some((t[i] - t0) / span);
+            [Some(1.0), trend, Some(theta[i].cos()), Some(theta[i].sin())]
+                .into_iter()
+                .flatten()
+        });
+        let a = nalgebra::DMatrix::from_row_iterator(t.len(), cols, rows);
+        let qr = a.qr();
+        let qty = qr.q().tr_mul(&nalgebra::DVector::from_column_slice(y));
+        let sol = qr
+            .r()
+            .solve_upper_triangular(&qty)
+            .expect("full column rank");
+        (sol[cols - 2], sol[cols - 1])
     }
 
     /// Harmonic coefficients (cos, sin) against the wheel angle x2/R of the signals
@@ -415,14 +383,14 @@ mod tests {
         harmonics(&samples, p.r, false)
     }
 
-    /// Formula (17) against the exact model at constant speed below, at and above the
-    /// resonance: amplitude and phase of x against the wheel angle x2/R, and the
+    /// Formula (17) against the exact model at constant speed below, near, at and above
+    /// the resonance: amplitude and phase of x against the wheel angle x2/R, and the
     /// force, bogie and wheelset speed harmonics of the steady solver.
     #[test]
     fn steady_state_matches_exact_at_constant_speed() {
         let p = Params::default();
         let d = p.derived();
-        for v in [12.0, d.v_res, 28.0] {
+        for v in [0.6, 0.9, 1.0, 1.1, 1.5].map(|ratio| ratio * d.v_res) {
             let ex = exact_harmonics(&p, v);
             // The O(ε²) mean eccentric force drifts the speed slightly (docs/physics.md §7):
             // evaluate the formulas at the measured mean speed.
@@ -448,7 +416,7 @@ mod tests {
                 amp(ex.v2)
             );
             for (i, e) in errs.iter().enumerate() {
-                assert!(*e < 1e-3, "v = {v}: error {i} = {e:e}");
+                assert!(*e < 5e-4, "v = {v}: error {i} = {e:e}");
             }
         }
     }
