@@ -708,6 +708,46 @@ pub fn instances_are_independent_across_threads(s: &Subject) {
     }
 }
 
+/// fmi2SetRealInputDerivatives of order 2 (the FMUs declare maxInputDerivativeOrder = 1)
+/// is refused with a message that names the order asked, the order supported and the
+/// input, `input_name` (the name of the subject's first input).
+pub fn input_derivatives_of_order_two_are_refused_clearly(s: &Subject, input_name: &str) {
+    let f = s.started(1);
+    assert_eq!(f.set_input_derivatives(&s.inputs[..1], &[2], &[1.0]), ERROR);
+    let m = f.last_message();
+    assert!(
+        m.contains("order 2") && m.contains("order 1") && m.contains(input_name),
+        "{m}"
+    );
+}
+
+/// With debug logging on, every step logs a line of solver statistics (category
+/// logSolver); with it off (as instantiated with loggingOn = false), none.
+pub fn solver_statistics_are_logged_on_request(s: &Subject) {
+    let solver_lines = |f: &Fmu| {
+        let lines = f.logs();
+        lines
+            .into_iter()
+            .filter(|l| l.category == "logSolver")
+            .count()
+    };
+    let f = s.started(0);
+    f.run(0, s.h, 2, s.outputs);
+    assert_eq!(solver_lines(&f), 0, "logSolver lines without debug logging");
+    assert_eq!(f.debug_logging(true), OK);
+    f.run(2, s.h, 3, s.outputs);
+    assert_eq!(
+        solver_lines(&f),
+        3,
+        "one logSolver line a step: {:?}",
+        f.logs()
+    );
+    assert!(f
+        .logs()
+        .iter()
+        .all(|l| l.category != "logSolver" || !l.message.is_empty()));
+}
+
 /// Richardson-extrapolated forward difference of the outputs over a short step from the
 /// current state (restored afterwards), with the input rates `rates` in effect.
 fn output_rates_by_steps(s: &Subject, f: &Fmu, t: f64, rates: &[f64], dt: f64) -> Vec<f64> {

@@ -121,6 +121,10 @@ macro_rules! conformance_tests {
             $crate::checks::forged_states_are_refused(&$subject);
         }
         #[test]
+        fn solver_statistics_are_logged_on_request() {
+            $crate::checks::solver_statistics_are_logged_on_request(&$subject);
+        }
+        #[test]
         fn instances_are_independent_across_threads() {
             $crate::checks::instances_are_independent_across_threads(&$subject);
         }

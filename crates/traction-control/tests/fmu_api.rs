@@ -115,25 +115,7 @@ fn inconsistent_limits_are_refused_at_exit_initialization() {
 
 #[test]
 fn input_derivatives_of_order_two_are_refused_clearly() {
-    let f = S.started(1);
-    assert_eq!(f.set_input_derivatives(&[vr::v_meas], &[2], &[1.0]), ERROR);
-    let m = f.last_message();
-    assert!(
-        m.contains("order 2") && m.contains("order 1") && m.contains("v_meas"),
-        "{m}"
-    );
-}
-
-#[test]
-fn solver_statistics_are_logged_on_request() {
-    let f = Fmu::new(S.api, GUID);
-    assert_eq!(f.debug_logging(true), OK);
-    f.start();
-    assert_eq!(f.step(0.0, 0.01), OK);
-    assert!(f
-        .logs()
-        .iter()
-        .any(|l| l.category == "logSolver" && l.message.contains("DOP853")));
+    checks::input_derivatives_of_order_two_are_refused_clearly(&S, "v_meas");
 }
 
 /// The probe's gap 5: tau = 1e-9 s made every step take 0.27 s. A torque loop faster

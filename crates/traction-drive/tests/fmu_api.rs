@@ -6,7 +6,7 @@
 #![allow(clippy::disallowed_methods)]
 
 use fmi_testkit::checks::{self, Subject};
-use fmi_testkit::{Fmu, OK};
+use fmi_testkit::OK;
 use traction_drive::fmu::variables::{vr, GUID};
 
 const W0: f64 = 1.0 / 0.43;
@@ -147,32 +147,9 @@ fn input_derivatives_make_the_wheel_speed_a_ramp() {
     assert_eq!(w_held, W0 + a * (n - 1) as f64 * h);
 }
 
-/// Order 2 and more are refused with a message naming the supported order.
 #[test]
 fn input_derivatives_of_order_two_are_refused_clearly() {
-    let f = S.started(1);
-    assert_eq!(
-        f.set_input_derivatives(&[vr::T_cmd], &[2], &[1.0]),
-        fmi_testkit::ERROR
-    );
-    let m = f.last_message();
-    assert!(
-        m.contains("order 2") && m.contains("order 1") && m.contains("T_cmd"),
-        "{m}"
-    );
-}
-
-/// fmi2Instantiate with a name and the log carry the model's categories.
-#[test]
-fn solver_statistics_are_logged_on_request() {
-    let f = Fmu::new(S.api, GUID);
-    assert_eq!(f.debug_logging(true), OK);
-    f.start();
-    assert_eq!(f.step(0.0, 0.01), OK);
-    assert!(f
-        .logs()
-        .iter()
-        .any(|l| l.category == "logSolver" && l.message.contains("DOP853")));
+    checks::input_derivatives_of_order_two_are_refused_clearly(&S, "T_cmd");
 }
 
 /// The probe's gap 3: J_m = 5e-324 gave five fmi2OK steps with omega_c = inf. Values

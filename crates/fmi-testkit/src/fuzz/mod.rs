@@ -2265,17 +2265,7 @@ impl<'t> Run<'t> {
             yes(st)
         };
         let mut states = Set::EMPTY;
-        for s in [
-            S::Instantiated,
-            S::InitializationMode,
-            S::StepComplete,
-            S::StepInProgress,
-            S::StepFailed,
-            S::StepCanceled,
-            S::Terminated,
-            S::Error,
-            S::Fatal,
-        ] {
+        for s in crate::oracle::ALL {
             let one = Set::one(s);
             let sig = (
                 !one.and(allowed(F::GetValues)).is_empty(),
