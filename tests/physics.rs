@@ -8,6 +8,7 @@
 #![allow(clippy::disallowed_methods)]
 
 use wheelset_bogie::model::fundamental::closed_form;
+use wheelset_bogie::model::Solve;
 use wheelset_bogie::model::{AllOutputs, ExactSolver, Initial, Params, Solver, SolverKind};
 
 fn run_to(

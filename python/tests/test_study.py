@@ -11,13 +11,14 @@ import subprocess
 import sys
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
-
-import demo
-from wheelsetbogie import study, tolerance
+from wheelsetbogie import demo, study, tolerance
+from wheelsetbogie.fmu import ExtractedFmu, real_starts
+from wheelsetbogie.formula17 import ModelConstants
 from wheelsetbogie.vehicle import Limits, Tolerance
 
 REPO = Path(__file__).resolve().parent.parent.parent
@@ -26,9 +27,10 @@ KMH = 3.6
 
 
 @pytest.fixture(scope="module")
-def studies(fmu_path, tmp_path_factory):
+def studies(fmu_path: Path, tmp_path_factory: pytest.TempPathFactory,
+            ) -> dict[str, tuple[study.StudyResult, Path]]:
     """Each vehicle file of the repository's studied once: (result, printed, out dir)."""
-    def run(name: str):
+    def run(name: str) -> tuple[study.StudyResult, Path]:
         out = tmp_path_factory.mktemp(name)
         result = study.main(["--vehicle", str(VEHICLES / f"{name}.toml"), "--fmu", str(fmu_path),
                              "--out", str(out)])
@@ -36,9 +38,10 @@ def studies(fmu_path, tmp_path_factory):
     return {name: run(name) for name in ("default", "coach", "tram")}
 
 
-def test_default_vehicle_equals_the_demo(studies, model_description):
+def test_default_vehicle_equals_the_demo(studies: dict[str, tuple[study.StudyResult, Path]],
+                                         model_description: Any) -> None:
     result, out = studies["default"]
-    model = demo.ModelConstants(demo.start_values(model_description))
+    model = ModelConstants(real_starts(model_description))
     gpe = demo.allowed_gpe(model, 1e-3, 2e3, (0.0, 90.0 / KMH))
     # The demo takes the worst speed on a 4001-point grid, the study refines it: they
     # agree to the grid's (quadratic) error, and to the digits both print.
@@ -53,7 +56,8 @@ def test_default_vehicle_equals_the_demo(studies, model_description):
     assert data["allowed_e_m"] == result.gpe.e_allowed and data["limiting"] == "F"
 
 
-def fmu_peak(fmu, params, name: str, lo: float, hi: float) -> tuple[float, float]:
+def fmu_peak(fmu: ExtractedFmu, params: dict[str, float], name: str, lo: float, hi: float) -> tuple[float,
+             float]:
     """The largest FMU output ``name`` (x_amplitude or F_amplitude) over speeds lo..hi,
     each read right after initializing the FMU held at that speed: a grid, then a
     bounded scalar search around its best point. Returns (peak, speed)."""
@@ -81,7 +85,8 @@ def fmu_peak(fmu, params, name: str, lo: float, hi: float) -> tuple[float, float
 
 
 @pytest.mark.parametrize("name", ["coach", "tram"])
-def test_vehicle_equals_a_direct_computation_through_the_fmu(studies, fmu, name):
+def test_vehicle_equals_a_direct_computation_through_the_fmu(studies: dict[str, tuple[study.StudyResult,
+                                                             Path]], fmu: ExtractedFmu, name: str) -> None:
     result, out = studies[name]
     v = result.vehicle
     lo, hi = v.limits.speed_range
@@ -106,7 +111,8 @@ def test_vehicle_equals_a_direct_computation_through_the_fmu(studies, fmu, name)
     assert (out / f"design_map_{v.maps[0].x}_{v.maps[0].y}.png").is_file()
 
 
-def test_the_coach_and_the_tram_are_what_their_files_say(studies):
+def test_the_coach_and_the_tram_are_what_their_files_say(studies: dict[str, tuple[study.StudyResult,
+                                                         Path]]) -> None:
     coach, _ = studies["coach"]
     tram, _ = studies["tram"]
     assert 135 < coach.v_res * KMH < 145
@@ -116,7 +122,8 @@ def test_the_coach_and_the_tram_are_what_their_files_say(studies):
     assert lo < tram.v_res < hi
 
 
-def test_summary_first_line_and_json(studies, capsys):
+def test_summary_first_line_and_json(studies: dict[str, tuple[study.StudyResult, Path]],
+                                     capsys: pytest.CaptureFixture[str]) -> None:
     result, out = studies["coach"]
     line = study.summary_lines(result)[0]
     assert re.fullmatch(r"Allowed GPE over 0\.\.160 km/h: e <= \d+\.\d{4} mm, set by the limit on [Fx]",
@@ -129,7 +136,8 @@ def test_summary_first_line_and_json(studies, capsys):
     assert data["tolerance"]["exceed_any"]["ci95_low"] <= data["tolerance"]["exceed_any"]["share"]
 
 
-def test_resonance_above_the_top_speed_states_its_margin(fmu_path, tmp_path, capsys):
+def test_resonance_above_the_top_speed_states_its_margin(fmu_path: Path, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "slow.toml"
     path.write_text(textwrap.dedent("""\
         name = "slow coach"
@@ -161,8 +169,8 @@ LIMITS = Limits(1e-3, 2e3, (0.0, 25.0))
     Tolerance("normal", 0.3e-4, 1.0e-4, 20_000, 7),  # mostly folded at e = 0
     Tolerance("uniform", 0.0, 2.0e-4, 20_000, 3),
 ])
-def test_monte_carlo_share_matches_the_closed_form(model_description, tol):
-    params = {k: v for k, v in demo.start_values(model_description).items()
+def test_monte_carlo_share_matches_the_closed_form(model_description: Any, tol: Tolerance) -> None:
+    params = {k: v for k, v in real_starts(model_description).items()
               if k in ("m1", "m2", "Theta", "R", "s", "k", "c", "e")}
     gpe = study.allowed_gpe(params, LIMITS)
     mc = tolerance.monte_carlo(params, LIMITS, tol)
@@ -176,7 +184,7 @@ def test_monte_carlo_share_matches_the_closed_form(model_description, tol):
     assert not mc.exceed_any.low <= 1.1 * p <= mc.exceed_any.high
 
 
-def test_wilson_interval_covers_95_percent():
+def test_wilson_interval_covers_95_percent() -> None:
     rng = np.random.default_rng(5)
     p, n = 0.03, 2000
     counts = rng.binomial(n, p, 4000)
@@ -199,37 +207,50 @@ speed_range_kmh = [0.0, 90.0]
 
 BAD = {
     "not TOML": ("name = \"x\"\n[vehicle\n", "not valid TOML"),
-    "unknown top key": (GOOD + "[vehicel]\nm1 = 1.0\n", "unknown key 'vehicel' in the top level (did you mean 'vehicle'?)"),
-    "unknown vehicle key": (GOOD.replace("s = 5.0e6", "stiffness = 5.0e6"), "unknown key 'stiffness' in [vehicle]"),
+    "unknown top key": (GOOD + "[vehicel]\nm1 = 1.0\n",
+                        "unknown key 'vehicel' in the top level (did you mean 'vehicle'?)"),
+    "unknown vehicle key": (GOOD.replace("s = 5.0e6", "stiffness = 5.0e6"),
+                            "unknown key 'stiffness' in [vehicle]"),
     "study sets v0": (GOOD.replace("s = 5.0e6", "v0 = 3.0"), "[vehicle] v0 cannot be set"),
-    "string value": (GOOD.replace("s = 5.0e6", "s = \"5 MN/m\""), "[vehicle] s must be a plain number in N/m"),
-    "negative": (GOOD.replace("s = 5.0e6", "s = -5.0e6"), "[vehicle] s = -5000000.0 N/m is out of the FMU's range: s must be >= 0"),
+    "string value": (GOOD.replace("s = 5.0e6", "s = \"5 MN/m\""),
+                     "[vehicle] s must be a plain number in N/m"),
+    "negative": (GOOD.replace("s = 5.0e6", "s = -5.0e6"),
+                 "[vehicle] s = -5000000.0 N/m is out of the FMU's range: s must be >= 0"),
     "radius in mm": (GOOD.replace("s = 5.0e6", "R = 430.0"), "[vehicle] R = 430.0 m is far too large"),
     "no damping": (GOOD.replace("s = 5.0e6", "k = 0.0"), "[vehicle] k = 0 N.s/m is not allowed"),
     "force in N": (GOOD.replace("max_force_amplitude_kN = 2.0", "max_force_amplitude_kN = 2000.0"),
                    "max_force_amplitude_kN = 2000 is not allowed: it is in kN (not N)"),
     "unit in key": (GOOD.replace("max_force_amplitude_kN", "max_force_amplitude_N"),
-                    "unknown key 'max_force_amplitude_N' in [limits] (did you mean 'max_force_amplitude_kN'?)"),
-    "missing limit": (GOOD.replace("max_x_amplitude_mm = 1.0\n", ""), "[limits] max_x_amplitude_mm is missing"),
-    "empty range": (GOOD.replace("[0.0, 90.0]", "[90.0, 90.0]"), "speed_range_kmh = [90, 90] is empty or reversed"),
-    "reversed range": (GOOD.replace("[0.0, 90.0]", "[90.0, 10.0]"), "speed_range_kmh = [90, 10] is empty or reversed"),
+                    "unknown key 'max_force_amplitude_N' in [limits] "
+                    "(did you mean 'max_force_amplitude_kN'?)"),
+    "missing limit": (GOOD.replace("max_x_amplitude_mm = 1.0\n", ""),
+                      "[limits] max_x_amplitude_mm is missing"),
+    "empty range": (GOOD.replace("[0.0, 90.0]", "[90.0, 90.0]"),
+                    "speed_range_kmh = [90, 90] is empty or reversed"),
+    "reversed range": (GOOD.replace("[0.0, 90.0]", "[90.0, 10.0]"),
+                       "speed_range_kmh = [90, 10] is empty or reversed"),
     "range not two": (GOOD.replace("[0.0, 90.0]", "[90.0]"), "speed_range_kmh must be two numbers [LO, HI]"),
     "no name": (GOOD.replace("name = \"ok\"\n", ""), "name must be given"),
-    "tolerance key of the other distribution": (GOOD + "[tolerance]\ne_mean_mm = 0.1\ne_std_mm = 0.05\ne_max_mm = 1.0\n",
-                                                "e_max_mm belongs to distribution = \"uniform\""),
-    "tolerance std": (GOOD + "[tolerance]\ne_mean_mm = 0.1\ne_std_mm = 0.0\n", "[tolerance] e_std_mm must be > 0"),
-    "bad distribution": (GOOD + "[tolerance]\ndistribution = \"lognormal\"\n", "distribution = 'lognormal' is not allowed"),
+    "tolerance key of the other distribution": (
+        GOOD + "[tolerance]\ne_mean_mm = 0.1\ne_std_mm = 0.05\ne_max_mm = 1.0\n",
+        "e_max_mm belongs to distribution = \"uniform\""),
+    "tolerance std": (GOOD + "[tolerance]\ne_mean_mm = 0.1\ne_std_mm = 0.0\n",
+                      "[tolerance] e_std_mm must be > 0"),
+    "bad distribution": (GOOD + "[tolerance]\ndistribution = \"lognormal\"\n",
+                         "distribution = 'lognormal' is not allowed"),
     "map parameter": (GOOD + "[map]\nparameters = [\"s\", \"e\"]\n", "map parameter 'e' is not allowed"),
     "FMU refuses a guidance too stiff to integrate": (
         GOOD.replace("s = 5.0e6", "s = 1.0e10\nm1 = 1.0\nm2 = 1.0"),
         "the FMU refuses this vehicle: fmi2ExitInitializationMode: s, m1, m2, Theta, R give omega = "),
     "FMU refuses e >= R": (GOOD.replace("s = 5.0e6", "R = 0.01\ne = 0.02"),
-                          "the FMU refuses this vehicle: fmi2ExitInitializationMode: e = 0.02 m is not allowed"),
+                          "the FMU refuses this vehicle: fmi2ExitInitializationMode: "
+                          "e = 0.02 m is not allowed"),
 }
 
 
 @pytest.mark.parametrize("case", sorted(BAD))
-def test_bad_vehicle_file_is_refused(case, fmu_path, tmp_path, capsys):
+def test_bad_vehicle_file_is_refused(case: str, fmu_path: Path, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
     text, message = BAD[case]
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -243,7 +264,7 @@ def test_bad_vehicle_file_is_refused(case, fmu_path, tmp_path, capsys):
     assert not out.exists()  # nothing written
 
 
-def test_exit_status_2_from_the_command_line(fmu_path, tmp_path):
+def test_exit_status_2_from_the_command_line(fmu_path: Path, tmp_path: Path) -> None:
     path = tmp_path / "bad.toml"
     path.write_text(GOOD.replace("[0.0, 90.0]", "[50.0, 20.0]"))
     done = subprocess.run([sys.executable, "-m", "wheelsetbogie.study", "--vehicle", str(path),

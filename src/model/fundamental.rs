@@ -7,7 +7,7 @@
 
 use super::dual::Scalar;
 use super::params::{Derived, Initial, Params, Torque};
-use super::rk::{Dop853, IntegrationError, OdeSystem, Stats, Tolerance};
+use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
 
 /// Acceleration a of the fundamental motion at speed `v` and torque `torque` [m/s²].
 pub fn acceleration<S: Scalar>(p: &Params, d: &Derived, torque: S, v: S) -> S {
@@ -51,7 +51,7 @@ pub fn tolerance(p: &Params, d: &Derived, rtol: f64) -> Tolerance<2> {
 
 /// The fundamental motion integrated by DOP853: the steady-state solver's whole state,
 /// and the exact solver's companion for the `v_fund` output. Plain `Copy` data.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct FundamentalMotion {
     /// (v, s): fundamental speed and centre-of-mass position, s(0) = X_c(0).
     pub y: [f64; 2],
@@ -106,11 +106,6 @@ impl FundamentalMotion {
     /// Fundamental speed v [m/s].
     pub fn speed(&self) -> f64 {
         self.y[0]
-    }
-
-    /// Work counters.
-    pub fn stats(&self) -> Stats {
-        self.integrator.stats
     }
 }
 
