@@ -18,6 +18,7 @@
 
 pub mod checks;
 pub mod fuzz;
+pub mod oracle;
 
 use std::ffi::{c_char, c_void, CStr, CString};
 use std::sync::Mutex;
@@ -92,6 +93,10 @@ macro_rules! conformance_tests {
             $crate::checks::state_machine(&$subject);
         }
         #[test]
+        fn every_function_in_every_state() {
+            $crate::checks::every_function_in_every_state(&$subject);
+        }
+        #[test]
         fn refused_calls_change_nothing() {
             $crate::checks::refused_calls_change_nothing(&$subject);
         }
@@ -116,8 +121,39 @@ macro_rules! conformance_tests {
             $crate::checks::forged_states_are_refused(&$subject);
         }
         #[test]
+        fn solver_statistics_are_logged_on_request() {
+            $crate::checks::solver_statistics_are_logged_on_request(&$subject);
+        }
+        #[test]
         fn instances_are_independent_across_threads() {
             $crate::checks::instances_are_independent_across_threads(&$subject);
+        }
+    };
+}
+
+/// `static ALLOCATIONS: AtomicUsize` and the test binary's global allocator, a
+/// [`checks::Counting`] that counts into it, for [`checks::do_step_allocates_nothing`]:
+/// `fmi_testkit::counting_allocator!();` once in a test file.
+#[macro_export]
+macro_rules! counting_allocator {
+    () => {
+        static ALLOCATIONS: ::std::sync::atomic::AtomicUsize =
+            ::std::sync::atomic::AtomicUsize::new(0);
+        #[global_allocator]
+        static COUNTING_ALLOCATOR: $crate::checks::Counting =
+            $crate::checks::Counting(&ALLOCATIONS);
+    };
+}
+
+/// [`counting_allocator!`] and a `#[test]` that fmi2DoStep allocates nothing, for a
+/// [`checks::Subject`] constant: `fmi_testkit::allocation_test!(S);` in a test file.
+#[macro_export]
+macro_rules! allocation_test {
+    ($subject:path) => {
+        $crate::counting_allocator!();
+        #[test]
+        fn do_step_allocates_nothing() {
+            $crate::checks::do_step_allocates_nothing(&$subject, &ALLOCATIONS);
         }
     };
 }
