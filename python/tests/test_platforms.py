@@ -21,12 +21,12 @@ MODELS = ["WheelsetBogie", "TractionDrive", "TractionControl"]
 
 
 @pytest.fixture(scope="module")
-def fmu_dir(fmu_path) -> Path:
+def fmu_dir(fmu_path: Path) -> Path:
     return fmu_path.parent
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_fmpy_validates_and_reports_every_platform(fmu_dir, model):
+def test_fmpy_validates_and_reports_every_platform(fmu_dir: Path, model: str) -> None:
     path = fmu_dir / f"{model}.fmu"
     assert validate_fmu(str(path)) == []
     assert sorted(p for p in supported_platforms(str(path)) if p != "c-code") == WANT
@@ -38,7 +38,7 @@ def test_fmpy_validates_and_reports_every_platform(fmu_dir, model):
     assert not any("bcryptprimitives" in n.lower() for n in names)
 
 
-def test_the_ssp_carries_the_multi_platform_fmus(fmu_dir, tmp_path):
+def test_the_ssp_carries_the_multi_platform_fmus(fmu_dir: Path, tmp_path: Path) -> None:
     with zipfile.ZipFile(fmu_dir / "WheelsetDrive.ssp") as z:
         for model in MODELS:
             packed = tmp_path / f"{model}.fmu"
