@@ -112,7 +112,7 @@ fn target_dir() -> PathBuf {
 }
 
 fn run(cmd: &mut Command) -> Result {
-    eprintln!("xtask: running {cmd:?}");
+    eprintln!("xtask: running {}", shown(cmd));
     let status = cmd
         .status()
         .map_err(|e| format!("cannot start {cmd:?}: {e}"))?;
@@ -121,6 +121,23 @@ fn run(cmd: &mut Command) -> Result {
     } else {
         Err(format!("{cmd:?} failed with {status}"))
     }
+}
+
+/// A command as the log shows it: in full, unless it is a linker line of dozens of
+/// symbols, which is cut after its first arguments (a failure still prints it whole).
+fn shown(cmd: &Command) -> String {
+    const MOST: usize = 12;
+    let args: Vec<_> = cmd.get_args().collect();
+    if args.len() <= MOST {
+        return format!("{cmd:?}");
+    }
+    let head: Vec<String> = args[..MOST].iter().map(|a| format!("{a:?}")).collect();
+    format!(
+        "{:?} {} … ({} more arguments)",
+        cmd.get_program(),
+        head.join(" "),
+        args.len() - MOST
+    )
 }
 
 fn cargo() -> Command {
