@@ -1,5 +1,7 @@
 //! The exact solver: the nonlinear equations (1)–(2) with the pure-rolling force
-//! eliminated (`docs/physics.md` §2), integrated by DOP853.
+//! eliminated (`docs/physics.md` §2), integrated by the Taylor method
+//! ([`super::taylor`], `docs/physics.md` §13); [`Dop853Oracle`] integrates the same
+//! equations by DOP853, the independent check of the tests.
 //!
 //! State y = (x1, v1, x, ẋ) with x = x2 − x1: x is millimetres while x1 and x2 grow to
 //! kilometres, and integrating x directly keeps its error independent of |x1|.
@@ -8,6 +10,7 @@ use super::dual::{Dual, Scalar};
 use super::fundamental::FundamentalMotion;
 use super::params::{Derived, Initial, Params, Torque};
 use super::solver::Solve;
+use super::taylor::{Taylor, TaylorSystem};
 use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
 
 /// Scale of the relative displacement for error control [m]: the GPE response is of
@@ -59,13 +62,35 @@ pub struct Equations<'a> {
     pub torque: Torque,
 }
 
+impl Equations<'_> {
+    /// y' = f(t, y) on any [`Scalar`]: values (f64, for DOP853 and the output rates)
+    /// and Taylor coefficients ([`super::series::Series`]) from one formula.
+    pub fn rhs_of<S: Scalar>(&self, t: S, y: &[S; 4]) -> [S; 4] {
+        let m = self.torque;
+        // As `Torque::at`, term by term: the same bits for f64.
+        let torque = if m.rate == 0.0 {
+            S::cst(m.value)
+        } else {
+            (t - m.t0) * m.rate + m.value
+        };
+        let (a1, a2) = accelerations(self.p, self.d, torque, y);
+        [y[1], a1, y[3], a2 - a1]
+    }
+}
+
 impl OdeSystem<4> for Equations<'_> {
     fn rhs(&self, t: f64, y: &[f64; 4], dy: &mut [f64; 4]) {
-        let (a1, a2) = accelerations(self.p, self.d, self.torque.at(t), y);
-        dy[0] = y[1];
-        dy[1] = a1;
-        dy[2] = y[3];
-        dy[3] = a2 - a1;
+        *dy = self.rhs_of(t, y);
+    }
+}
+
+impl TaylorSystem<4> for Equations<'_> {
+    fn rhs<S: Scalar>(&self, t: S, y: &[S; 4]) -> [S; 4] {
+        self.rhs_of(t, y)
+    }
+    /// The drag reads the sign of v1.
+    fn sign_read(&self) -> Option<usize> {
+        Some(1)
     }
 }
 
@@ -127,8 +152,8 @@ pub fn held<const N: usize>(y: &[f64; N]) -> [Dual; N] {
 pub struct ExactSolver {
     /// (x1, v1, x, ẋ).
     pub y: [f64; 4],
-    /// Integrator memory (step size, counters).
-    pub integrator: Dop853,
+    /// Integrator memory (last step size, counters).
+    pub integrator: Taylor,
     /// The fundamental motion driven by the same torque, integrated on its own (it is
     /// not part of the exact model; its own error control keeps y's steps unchanged),
     /// for the `v_fund` output and the resonance curve outputs that follow from it.
@@ -151,9 +176,48 @@ impl ExactSolver {
         let x2 = p.r * init.phi0;
         ExactSolver {
             y: [x2 - init.x0, init.v0, init.x0, init.xdot0],
-            integrator: Dop853::default(),
+            integrator: Taylor::default(),
             fundamental: FundamentalMotion::new(p, init),
         }
+    }
+}
+
+/// The exact equations integrated by DOP853 instead: the tests' independent check of
+/// the Taylor integrator (a different method on the same right-hand side).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Dop853Oracle {
+    /// (x1, v1, x, ẋ).
+    pub y: [f64; 4],
+    /// Integrator memory.
+    pub integrator: Dop853,
+}
+
+impl Dop853Oracle {
+    /// At the initial state, as [`ExactSolver::new`].
+    pub fn new(p: &Params, init: &Initial) -> Self {
+        Dop853Oracle {
+            y: ExactSolver::new(p, init).y,
+            integrator: Dop853::default(),
+        }
+    }
+
+    /// Advances from `t` to `t_end` (see [`Solve::advance`]).
+    pub fn advance(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: impl Into<Torque>,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        let eq = Equations {
+            p,
+            d,
+            torque: torque.into(),
+        };
+        self.integrator
+            .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
     }
 }
 
@@ -180,7 +244,7 @@ impl Solve for ExactSolver {
         let eq = Equations { p, d, torque };
         let r = self
             .integrator
-            .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol));
+            .integrate(&eq, t, &mut self.y, t_end, rtol, &tolerance(p, d, rtol));
         if r.is_err() {
             self.fundamental = saved;
             let mut tf = t0;
@@ -195,8 +259,7 @@ impl Solve for ExactSolver {
     }
 
     fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
-        let mut dy = [0.0; 4];
-        Equations { p, d, torque }.rhs(torque.t0, &self.y, &mut dy);
+        let dy = Equations { p, d, torque }.rhs_of(torque.t0, &self.y);
         let m = Dual::new(torque.value, torque.rate);
         outputs_at(p, d, m, &moving(&self.y, &dy)).derivatives()
     }
@@ -209,7 +272,7 @@ impl Solve for ExactSolver {
         self.fundamental.speed()
     }
 
-    fn integrator(&self) -> &Dop853 {
+    fn integrator(&self) -> &dyn std::fmt::Display {
         &self.integrator
     }
 }
@@ -234,7 +297,7 @@ mod tests {
         };
         let y = [0.1, 10.0, 1e-3, 0.02];
         let mut dy = [0.0; 4];
-        eq.rhs(0.0, &y, &mut dy);
+        OdeSystem::rhs(&eq, 0.0, &y, &mut dy);
         let spring = 5.0e6 * 1e-3 + 1.0e4 * 0.02; // 5200 N
         let a1 = (spring - 1.0 * 100.0) / 10_000.0;
         let v2: f64 = 10.02;
@@ -247,5 +310,58 @@ mod tests {
         // F from the rolling balance Θ x2''/R = M − F R.
         let f = contact_force(&p, 1500.0, a2);
         assert!((p.theta * a2 / p.r - (1500.0 - f * p.r)).abs() < 1e-9);
+    }
+
+    /// The default experiment's start (v0 = 1 m/s, M = 1500 N·m).
+    fn start() -> (Params, Initial) {
+        let init = Initial {
+            v0: 1.0,
+            x0: 0.0,
+            xdot0: 0.0,
+            phi0: 0.0,
+        };
+        (Params::default(), init)
+    }
+
+    /// max |x_Taylor − x_DOP853| over communication points k·h up to `t_stop`.
+    fn taylor_against_dop853(rtol: f64, oracle_rtol: f64, h: f64, t_stop: f64) -> f64 {
+        let (p, init) = start();
+        let d = p.derived();
+        let (mut a, mut b) = (ExactSolver::new(&p, &init), Dop853Oracle::new(&p, &init));
+        let (mut ta, mut tb) = (0.0, 0.0);
+        let mut max = 0.0f64;
+        let n = (t_stop / h).round() as usize;
+        for i in 1..=n {
+            let t_end = i as f64 * h;
+            a.advance(&p, &d, 1500.0, rtol, &mut ta, t_end).unwrap();
+            b.advance(&p, &d, 1500.0, oracle_rtol, &mut tb, t_end)
+                .unwrap();
+            assert_eq!((ta, tb), (t_end, t_end));
+            max = max.max((a.y[2] - b.y[2]).abs());
+        }
+        max
+    }
+
+    /// The Taylor integrator and DOP853, two methods on one right-hand side, agree
+    /// through the resonance passage of the default experiment (0–100 s, H = 5 ms) at
+    /// tight tolerance, and the default tolerance stays within 1e-9 m of DOP853's
+    /// tight solution.
+    #[test]
+    fn taylor_agrees_with_dop853_through_the_resonance() {
+        let tight = taylor_against_dop853(1e-12, 1e-12, 0.005, 100.0);
+        eprintln!("rtol 1e-12 both: max |dx| = {tight:e} m");
+        assert!(tight < 1e-12, "{tight:e}");
+        let default = taylor_against_dop853(1e-8, 1e-13, 0.005, 100.0);
+        eprintln!("Taylor rtol 1e-8 vs DOP853 rtol 1e-13: max |dx| = {default:e} m");
+        assert!(default < 1e-9, "{default:e}");
+    }
+
+    /// At T = 1000 s the wheel turns at about 137 rad/s: the step follows from the
+    /// series, and the default tolerance stays within 1e-9 m.
+    #[test]
+    fn taylor_agrees_with_dop853_over_1000_s() {
+        let err = taylor_against_dop853(1e-8, 1e-13, 0.05, 1000.0);
+        eprintln!("T = 1000 s, H = 0.05 s: max |dx| = {err:e} m");
+        assert!(err < 1e-9, "{err:e}");
     }
 }

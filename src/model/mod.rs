@@ -8,8 +8,10 @@ pub mod fundamental;
 mod paper_corrections;
 pub mod params;
 pub mod perturbation;
+pub mod series;
 pub mod solver;
 pub mod steady;
+pub mod taylor;
 
 pub use exact::{ExactSolver, Outputs};
 pub use params::{Derived, Initial, Params, Torque};

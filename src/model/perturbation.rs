@@ -294,7 +294,7 @@ impl Solve for PerturbationSolver {
         (v, a)
     }
 
-    fn integrator(&self) -> &Dop853 {
+    fn integrator(&self) -> &dyn std::fmt::Display {
         &self.integrator
     }
 }

@@ -7,6 +7,7 @@ use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
 use super::perturbation::{self, Expansion, PerturbationSolver};
 use super::steady::{self, SteadySolver};
+use super::taylor::Taylor;
 use dop853::{Dop853, IntegrationError};
 use real_display::Short;
 
@@ -110,8 +111,8 @@ pub trait Solve {
         let v = self.fundamental_speed(p, d);
         (v, acceleration(p, d, torque, v))
     }
-    /// The integrator (its step-size memory and work counters).
-    fn integrator(&self) -> &Dop853;
+    /// The integrator's memory and work counters, for the logSolver line.
+    fn integrator(&self) -> &dyn std::fmt::Display;
 }
 
 /// `$body` with `$s` bound to the solver inside each variant.
@@ -206,25 +207,26 @@ impl Solver {
     /// The solver's state as 64-bit words, for serialized FMU states: a code of its
     /// kind first (so that the words describe their own layout, whatever the `solver`
     /// variable says now), then each state vector by the bits of its reals and each
-    /// integrator's memory ([`Dop853::to_words`]).
+    /// integrator's memory ([`Dop853::to_words`], [`Taylor::to_words`]).
     pub fn to_words(&self, out: &mut impl FnMut(u64)) {
         out(self.kind().code());
-        let mut ode = |y: &[f64], ig: &Dop853| {
+        let mut ode = |y: &[f64], ig: [u64; 4]| {
             y.iter().for_each(|x| out(x.to_bits()));
-            ig.to_words().into_iter().for_each(&mut *out);
+            ig.into_iter().for_each(&mut *out);
         };
         match self {
             Solver::Exact(s) => {
-                ode(&s.y, &s.integrator);
-                ode(&s.fundamental.y, &s.fundamental.integrator);
+                ode(&s.y, s.integrator.to_words());
+                ode(&s.fundamental.y, s.fundamental.integrator.to_words());
             }
-            Solver::Perturbation(s) => ode(&s.y, &s.integrator),
-            Solver::SteadyState(s) => ode(&s.motion.y, &s.motion.integrator),
+            Solver::Perturbation(s) => ode(&s.y, s.integrator.to_words()),
+            Solver::SteadyState(s) => ode(&s.motion.y, s.motion.integrator.to_words()),
         }
     }
 
     /// Reads back [`Solver::to_words`], refusing an unknown kind, a real that is not
-    /// finite and an integrator memory [`Dop853::from_words`] refuses; `next` gives the
+    /// finite and an integrator memory [`Dop853::from_words`] or [`Taylor::from_words`]
+    /// refuses; `next` gives the
     /// words (its error, say "truncated", passes through), `invalid` makes an error of a
     /// refusal's message.
     pub fn from_words<E>(
@@ -236,7 +238,7 @@ impl Solver {
             .into_iter()
             .find(|k| k.code() == code)
             .ok_or_else(|| invalid(format!("solver state code {code}")))?;
-        let mut ode = |y: &mut [f64]| -> Result<Dop853, E> {
+        let mut ode = |y: &mut [f64]| -> Result<[u64; 4], E> {
             for x in y.iter_mut() {
                 *x = f64::from_bits(next()?);
                 if !x.is_finite() {
@@ -247,13 +249,14 @@ impl Solver {
             for x in &mut w {
                 *x = next()?;
             }
-            Dop853::from_words(w).map_err(&invalid)
+            Ok(w)
         };
+        let dop853 = |w| Dop853::from_words(w).map_err(&invalid);
         Ok(match kind {
             SolverKind::Exact => {
                 let mut s = ExactSolver::default();
-                s.integrator = ode(&mut s.y)?;
-                s.fundamental.integrator = ode(&mut s.fundamental.y)?;
+                s.integrator = Taylor::from_words(ode(&mut s.y)?).map_err(&invalid)?;
+                s.fundamental.integrator = dop853(ode(&mut s.fundamental.y)?)?;
                 Solver::Exact(s)
             }
             SolverKind::Perturbation | SolverKind::PerturbationCorrected => {
@@ -266,19 +269,19 @@ impl Solver {
                         Expansion::Corrected
                     },
                 };
-                s.integrator = ode(&mut s.y)?;
+                s.integrator = dop853(ode(&mut s.y)?)?;
                 Solver::Perturbation(s)
             }
             SolverKind::SteadyState => {
                 let mut s = SteadySolver::default();
-                s.motion.integrator = ode(&mut s.motion.y)?;
+                s.motion.integrator = dop853(ode(&mut s.motion.y)?)?;
                 Solver::SteadyState(s)
             }
         })
     }
 
     /// See [`Solve::integrator`].
-    pub fn integrator(&self) -> &Dop853 {
+    pub fn integrator(&self) -> &dyn std::fmt::Display {
         each!(self, s => s.integrator())
     }
 }

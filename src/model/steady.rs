@@ -21,7 +21,7 @@ use super::exact::{contact_force, Outputs};
 use super::fundamental::{acceleration, jerk, FundamentalMotion};
 use super::params::{Derived, Initial, Params, Torque};
 use super::solver::Solve;
-use dop853::{Dop853, IntegrationError};
+use dop853::IntegrationError;
 use real_display::Short;
 
 /// D = √((R²ω² − v²)² + (Rκv)²) and its two terms X = R²ω² − v², Y = Rκv.
@@ -235,7 +235,7 @@ impl Solve for SteadySolver {
         self.motion.speed()
     }
 
-    fn integrator(&self) -> &Dop853 {
+    fn integrator(&self) -> &dyn std::fmt::Display {
         &self.motion.integrator
     }
 }
