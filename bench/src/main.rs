@@ -190,9 +190,23 @@ impl Importer {
     /// and after every step into `x` (cleared first). The time covers instantiation to
     /// the last fmi2GetReal.
     fn run(&self, solver: i32, rtol: f64, h: f64, x: &mut Vec<f64>) -> Result<Run> {
+        self.run_with(solver, rtol, h, self.d.stop, false, x)
+    }
+
+    /// [`Importer::run`] to `stop`; with `set_m`, M is set to a new value (1500 N·m
+    /// plus i·1 µN·m) before step i, as a coupled master sets an input.
+    fn run_with(
+        &self,
+        solver: i32,
+        rtol: f64,
+        h: f64,
+        stop: f64,
+        set_m: bool,
+        x: &mut Vec<f64>,
+    ) -> Result<Run> {
         let d = &self.d;
-        let (vr_x, vr_solver) = (d.vr("x")?, d.vr("solver")?);
-        let n = ((d.stop - d.start) / h).round() as usize;
+        let (vr_x, vr_solver, vr_m) = (d.vr("x")?, d.vr("solver")?, d.vr("M")?);
+        let n = ((stop - d.start) / h).round() as usize;
         x.clear();
         x.reserve(n + 1);
         let log_solver = CString::new("logSolver").map_err(|e| e.to_string())?;
@@ -216,7 +230,7 @@ impl Importer {
             }
             let result = (|| -> Result<Run> {
                 status(
-                    lib.fmi2SetupExperiment(c, 1, rtol, d.start, 1, d.stop),
+                    lib.fmi2SetupExperiment(c, 1, rtol, d.start, 1, stop),
                     "fmi2SetupExperiment",
                 )?;
                 status(
@@ -243,6 +257,10 @@ impl Importer {
                         )?;
                     }
                     let t = d.start + i as f64 * h;
+                    if set_m {
+                        let m = 1500.0 + i as f64 * 1e-6;
+                        status(lib.fmi2SetReal(c, &vr_m, 1, &m), "fmi2SetReal(M)")?;
+                    }
                     status(lib.fmi2DoStep(c, t, h, 1), "fmi2DoStep")?;
                     status(lib.fmi2GetReal(c, &vr_x, 1, &mut value), "fmi2GetReal")?;
                     x.push(value);
@@ -302,13 +320,20 @@ struct Args {
     tsv: Option<PathBuf>,
     reference: Option<PathBuf>,
     /// `--profile SOLVER`: one run of the default experiment with that solver at rtol
-    /// 1e-8 and nothing else, for `valgrind --tool=callgrind`.
+    /// 1e-8 and nothing else, for `valgrind --tool=callgrind`; `--step H`, `--stop T`,
+    /// `--rtol R` change the run, `--set-m` sets M anew before every step.
     profile: Option<String>,
+    profile_step: Option<f64>,
+    profile_stop: Option<f64>,
+    profile_rtol: Option<f64>,
+    set_m: bool,
 }
 
 fn parse_args() -> Result<Args> {
     let mut args = std::env::args().skip(1);
     let (mut lib, mut desc, mut tsv, mut reference, mut profile) = (None, None, None, None, None);
+    let (mut profile_step, mut profile_stop, mut profile_rtol, mut set_m) =
+        (None, None, None, false);
     while let Some(a) = args.next() {
         let mut value = || {
             args.next()
@@ -321,16 +346,33 @@ fn parse_args() -> Result<Args> {
             "--tsv" => tsv = Some(value()?),
             "--reference" => reference = Some(value()?),
             "--profile" => profile = Some(value()?.to_string_lossy().into_owned()),
+            "--step" | "--stop" | "--rtol" => {
+                let v = value()?;
+                let v: f64 = v
+                    .to_string_lossy()
+                    .parse()
+                    .map_err(|e| format!("{a}: {e}"))?;
+                match a.as_str() {
+                    "--step" => profile_step = Some(v),
+                    "--stop" => profile_stop = Some(v),
+                    _ => profile_rtol = Some(v),
+                }
+            }
+            "--set-m" => set_m = true,
             _ => return Err(format!("unknown argument {a}")),
         }
     }
-    let usage = "usage: bench --lib LIB.so --description modelDescription.xml[.in] [--tsv OUT] [--reference OUT] [--profile SOLVER]";
+    let usage = "usage: bench --lib LIB.so --description modelDescription.xml[.in] [--tsv OUT] [--reference OUT] [--profile SOLVER [--step H] [--stop T] [--rtol R] [--set-m]]";
     Ok(Args {
         lib: lib.ok_or(usage)?,
         description: desc.ok_or(usage)?,
         tsv,
         reference,
         profile,
+        profile_step,
+        profile_stop,
+        profile_rtol,
+        set_m,
     })
 }
 
@@ -341,6 +383,10 @@ fn bench() -> Result<()> {
         tsv,
         reference: reference_out,
         profile,
+        profile_step,
+        profile_stop,
+        profile_rtol,
+        set_m,
     } = parse_args()?;
     let text = std::fs::read_to_string(&description)
         .map_err(|e| format!("{}: {e}", description.display()))?;
@@ -353,8 +399,18 @@ fn bench() -> Result<()> {
             .iter()
             .find(|(n, _)| *n == name)
             .ok_or_else(|| format!("no solver {name:?}"))?;
-        let run = importer.run(value, 1e-8, d.step, &mut Vec::new())?;
-        println!("{name}: {:.2} ms", run.seconds * 1e3);
+        let (h, stop) = (
+            profile_step.unwrap_or(d.step),
+            profile_stop.unwrap_or(d.stop),
+        );
+        let mut x = Vec::new();
+        let run = importer.run_with(value, profile_rtol.unwrap_or(1e-8), h, stop, set_m, &mut x)?;
+        println!(
+            "{name}: {:.2} ms, {} steps, x(stop) = {:e} m",
+            run.seconds * 1e3,
+            fmt_count(run.steps),
+            x.last().copied().unwrap_or(f64::NAN)
+        );
         return Ok(());
     }
     let exact = d
