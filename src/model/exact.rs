@@ -153,7 +153,7 @@ pub struct ExactSolver {
     /// (x1, v1, x, ẋ).
     pub y: [f64; 4],
     /// Integrator memory (last step size, counters).
-    pub integrator: Taylor,
+    pub integrator: Taylor<4>,
     /// The fundamental motion driven by the same torque, integrated on its own (it is
     /// not part of the exact model; its own error control keeps y's steps unchanged),
     /// for the `v_fund` output and the resonance curve outputs that follow from it.
@@ -242,9 +242,18 @@ impl Solve for ExactSolver {
             return Err(e);
         }
         let eq = Equations { p, d, torque };
-        let r = self
-            .integrator
-            .integrate(&eq, t, &mut self.y, t_end, rtol, &tolerance(p, d, rtol));
+        // A held torque (and the tolerance) keys the pending Taylor step: while they
+        // stay, its polynomial answers the next communication points.
+        let inputs = (torque.rate == 0.0).then_some([torque.value, rtol]);
+        let r = self.integrator.integrate(
+            &eq,
+            t,
+            &mut self.y,
+            t_end,
+            rtol,
+            &tolerance(p, d, rtol),
+            inputs,
+        );
         if r.is_err() {
             self.fundamental = saved;
             let mut tf = t0;

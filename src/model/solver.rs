@@ -57,7 +57,9 @@ impl SolverKind {
     }
 }
 
-/// The state of the chosen solver: plain `Copy` data.
+/// The state of the chosen solver: plain `Copy` data (the exact solver's pending
+/// Taylor step makes its variant the largest; boxing it would allocate in a step).
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Solver {
     /// See [`SolverKind::Exact`].
@@ -210,17 +212,18 @@ impl Solver {
     /// integrator's memory ([`Dop853::to_words`], [`Taylor::to_words`]).
     pub fn to_words(&self, out: &mut impl FnMut(u64)) {
         out(self.kind().code());
-        let mut ode = |y: &[f64], ig: [u64; 4]| {
+        let ode = |y: &[f64], ig: [u64; 4], out: &mut dyn FnMut(u64)| {
             y.iter().for_each(|x| out(x.to_bits()));
-            ig.into_iter().for_each(&mut *out);
+            ig.into_iter().for_each(out);
         };
         match self {
             Solver::Exact(s) => {
-                ode(&s.y, s.integrator.to_words());
-                ode(&s.fundamental.y, s.fundamental.integrator.to_words());
+                s.y.iter().for_each(|x| out(x.to_bits()));
+                s.integrator.to_words(out);
+                ode(&s.fundamental.y, s.fundamental.integrator.to_words(), out);
             }
-            Solver::Perturbation(s) => ode(&s.y, s.integrator.to_words()),
-            Solver::SteadyState(s) => ode(&s.motion.y, s.motion.integrator.to_words()),
+            Solver::Perturbation(s) => ode(&s.y, s.integrator.to_words(), out),
+            Solver::SteadyState(s) => ode(&s.motion.y, s.motion.integrator.to_words(), out),
         }
     }
 
@@ -238,25 +241,32 @@ impl Solver {
             .into_iter()
             .find(|k| k.code() == code)
             .ok_or_else(|| invalid(format!("solver state code {code}")))?;
-        let mut ode = |y: &mut [f64]| -> Result<[u64; 4], E> {
+        let reals = |y: &mut [f64], next: &mut dyn FnMut() -> Result<u64, E>| {
             for x in y.iter_mut() {
                 *x = f64::from_bits(next()?);
                 if !x.is_finite() {
                     return Err(invalid(format!("a solver state value is {}", Short(*x))));
                 }
             }
+            Ok(())
+        };
+        let dop853 = |next: &mut dyn FnMut() -> Result<u64, E>| {
             let mut w = [0u64; 4];
             for x in &mut w {
                 *x = next()?;
             }
-            Ok(w)
+            Dop853::from_words(w).map_err(&invalid)
         };
-        let dop853 = |w| Dop853::from_words(w).map_err(&invalid);
+        let ode = |y: &mut [f64], next: &mut dyn FnMut() -> Result<u64, E>| {
+            reals(y, next)?;
+            dop853(next)
+        };
         Ok(match kind {
             SolverKind::Exact => {
                 let mut s = ExactSolver::default();
-                s.integrator = Taylor::from_words(ode(&mut s.y)?).map_err(&invalid)?;
-                s.fundamental.integrator = dop853(ode(&mut s.fundamental.y)?)?;
+                reals(&mut s.y, next)?;
+                s.integrator = Taylor::from_words(next, &invalid)?;
+                s.fundamental.integrator = ode(&mut s.fundamental.y, next)?;
                 Solver::Exact(s)
             }
             SolverKind::Perturbation | SolverKind::PerturbationCorrected => {
@@ -269,12 +279,12 @@ impl Solver {
                         Expansion::Corrected
                     },
                 };
-                s.integrator = dop853(ode(&mut s.y)?)?;
+                s.integrator = ode(&mut s.y, next)?;
                 Solver::Perturbation(s)
             }
             SolverKind::SteadyState => {
                 let mut s = SteadySolver::default();
-                s.motion.integrator = dop853(ode(&mut s.motion.y)?)?;
+                s.motion.integrator = ode(&mut s.motion.y, next)?;
                 Solver::SteadyState(s)
             }
         })
@@ -317,6 +327,8 @@ mod tests {
             let mut s = Solver::new(kind, &p, &init);
             let mut t = 0.0;
             s.advance(&p, &d, 1500.0, 1e-8, &mut t, 0.5).unwrap();
+            // A second step with the same torque leaves the exact solver a pending step.
+            s.advance(&p, &d, 1500.0, 1e-8, &mut t, 0.55).unwrap();
             let w = words(&s);
             assert_eq!(read(&w).unwrap(), s, "{kind:?}");
             assert!(read(&w[..w.len() - 1]).unwrap_err().contains("truncated"));

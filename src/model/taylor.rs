@@ -30,10 +30,37 @@ pub trait TaylorSystem<const N: usize> {
 /// (as [`dop853::Tolerance`], whose fields these are).
 pub type Scales<const N: usize> = dop853::Tolerance<N>;
 
-/// The integrator's memory between calls: the last full step and the work counters
-/// (`rejected` counts the steps shortened to land on an end time or a sign change).
+/// A step taken whose polynomial still answers later points: the Taylor coefficients
+/// at its start `t0` (orders 0 ..= `order`) and its length `h`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pending<const N: usize> {
+    /// Coefficients of each component.
+    pub c: [[f64; LEN]; N],
+    /// The polynomial's order.
+    pub order: usize,
+    /// Where the step starts.
+    pub t0: f64,
+    /// The step's length.
+    pub h: f64,
+}
+
+impl<const N: usize> Pending<N> {
+    /// The state at `t0 + tau`.
+    pub fn at(&self, tau: f64) -> [f64; N] {
+        let mut y = [0.0; N];
+        for (yi, c) in y.iter_mut().zip(&self.c) {
+            *yi = horner(c, self.order, tau);
+        }
+        y
+    }
+}
+
+/// The integrator's memory between calls: the pending step (the last full step, which
+/// answers later end times while the inputs stay the same), what the inputs were, the
+/// last step size and order and the work counters (`rejected` counts the steps
+/// shortened to land on an end time or at a sign change).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Taylor {
+pub struct Taylor<const N: usize> {
     /// The last step the coefficients allowed (before any shortening) [s].
     pub h: f64,
     /// The order of the last step.
@@ -41,6 +68,10 @@ pub struct Taylor {
     /// Work done so far: steps, shortened steps, series evaluations of the right-hand
     /// side (one per Taylor order).
     pub stats: Stats,
+    /// The caller's key of the inputs of the last call (see [`Taylor::integrate`]).
+    pub inputs: Option<[f64; 2]>,
+    /// The pending step, taken with those inputs.
+    pub pending: Option<Pending<N>>,
 }
 
 /// The Jorba–Zou order for relative tolerance `rtol`: p = ⌈−ln(rtol)/2 + 1⌉, so that
@@ -68,35 +99,119 @@ pub fn horner(c: &[f64; LEN], order: usize, h: f64) -> f64 {
     acc
 }
 
-impl Taylor {
-    /// The memory as four words (last step bits, steps, shortened steps, series
-    /// evaluations; the order is not kept), for serialized FMU states.
-    pub fn to_words(&self) -> [u64; 4] {
+/// Same bits (so that NaN keys and signed zeros compare as the caller gave them).
+fn same(a: Option<[f64; 2]>, b: Option<[f64; 2]>) -> bool {
+    match (a, b) {
+        (Some(a), Some(b)) => a.map(f64::to_bits) == b.map(f64::to_bits),
+        _ => false,
+    }
+}
+
+impl<const N: usize> Taylor<N> {
+    /// The memory as 64-bit words, for serialized FMU states: last step bits, order,
+    /// steps, shortened steps, series evaluations; a flag and the input key; a flag and
+    /// the pending step (order, t0, h, then orders 0 ..= order of each component).
+    pub fn to_words(&self, out: &mut impl FnMut(u64)) {
         let s = self.stats;
-        [self.h.to_bits(), s.steps, s.rejected, s.rhs_evals]
+        for w in [
+            self.h.to_bits(),
+            self.order,
+            s.steps,
+            s.rejected,
+            s.rhs_evals,
+        ] {
+            out(w);
+        }
+        out(self.inputs.is_some() as u64);
+        if let Some(k) = self.inputs {
+            k.iter().for_each(|v| out(v.to_bits()));
+        }
+        out(self.pending.is_some() as u64);
+        if let Some(pd) = &self.pending {
+            out(pd.order as u64);
+            out(pd.t0.to_bits());
+            out(pd.h.to_bits());
+            for c in &pd.c {
+                c[..=pd.order].iter().for_each(|v| out(v.to_bits()));
+            }
+        }
     }
 
-    /// Reads back [`Taylor::to_words`], refusing a step that is negative or not finite.
-    pub fn from_words(w: [u64; 4]) -> Result<Taylor, String> {
-        let h = f64::from_bits(w[0]);
-        if !(h.is_finite() && h >= 0.0) {
-            return Err(format!("step size {h}"));
-        }
+    /// Reads back [`Taylor::to_words`], refusing a step that is negative or not finite,
+    /// an order above [`MAX_ORDER`], a flag other than 0 or 1 and a value of the
+    /// pending step or the key that is not finite; `next` gives the words, `invalid`
+    /// makes an error of a refusal's message.
+    pub fn from_words<E>(
+        next: &mut impl FnMut() -> Result<u64, E>,
+        invalid: impl Fn(String) -> E,
+    ) -> Result<Self, E> {
+        let real = |w: u64, what: &str, nonneg: bool| -> Result<f64, E> {
+            let v = f64::from_bits(w);
+            if v.is_finite() && !(nonneg && v < 0.0) {
+                Ok(v)
+            } else {
+                Err(invalid(format!("Taylor {what} {}", Short(v))))
+            }
+        };
+        let int = |w: u64, what: &str, max: u64| -> Result<u64, E> {
+            if w <= max {
+                Ok(w)
+            } else {
+                Err(invalid(format!("Taylor {what} {w}")))
+            }
+        };
+        let h = real(next()?, "step size", true)?;
+        let order = int(next()?, "order", MAX_ORDER as u64)?;
+        let stats = Stats {
+            steps: next()?,
+            rejected: next()?,
+            rhs_evals: next()?,
+        };
+        let inputs = if int(next()?, "input flag", 1)? == 1 {
+            Some([
+                real(next()?, "input", false)?,
+                real(next()?, "input", false)?,
+            ])
+        } else {
+            None
+        };
+        let pending = if int(next()?, "pending-step flag", 1)? == 1 {
+            let order = int(next()?, "pending order", MAX_ORDER as u64)? as usize;
+            let t0 = real(next()?, "pending start", false)?;
+            let h = real(next()?, "pending step", true)?;
+            let mut c = [[0.0; LEN]; N];
+            for ci in c.iter_mut() {
+                for v in ci[..=order].iter_mut() {
+                    *v = real(next()?, "coefficient", false)?;
+                }
+            }
+            Some(Pending { c, order, t0, h })
+        } else {
+            None
+        };
         Ok(Taylor {
             h,
-            order: 0,
-            stats: Stats {
-                steps: w[1],
-                rejected: w[2],
-                rhs_evals: w[3],
-            },
+            order,
+            stats,
+            inputs,
+            pending,
         })
     }
 
     /// Integrates from `*t` to `t_end` (exactly), relative tolerance `rtol` on the
     /// scales `scales` (its `rtol` field is not read). On failure `y` and `t` are those
     /// of the last accepted step.
-    pub fn integrate<Sys: TaylorSystem<N>, const N: usize>(
+    ///
+    /// `inputs` is the caller's key of everything besides `y` that the right-hand side
+    /// reads over this call (for the exact model: the held torque and the tolerance), or
+    /// `None` when that changes within the call (a ramp). When the key is the last
+    /// call's, the steps are the full steps of the method, the last one kept pending,
+    /// and its polynomial answers this and later end times until it runs out: the
+    /// trajectory does not depend on where the end times fall. Otherwise (the first
+    /// call after a change) the steps are shortened to land on `t_end`, each of the
+    /// lowest order that keeps the bounds, and nothing is kept.
+    #[allow(clippy::too_many_arguments)]
+    pub fn integrate<Sys: TaylorSystem<N>>(
         &mut self,
         sys: &Sys,
         t: &mut f64,
@@ -104,124 +219,191 @@ impl Taylor {
         t_end: f64,
         rtol: f64,
         scales: &Scales<N>,
+        inputs: Option<[f64; 2]>,
     ) -> Result<(), IntegrationError> {
-        let p = order_for(rtol);
-        // What the last two terms of a step of order p may be, weighted by the scales:
-        // the Jorba–Zou step below keeps them within these; a shortened step stops at
-        // the lowest order whose last two terms are within them too.
-        let (bound_prev, bound_last) = (
-            libm::exp(-2.0 * (p as f64 - 1.0) - 0.7),
-            libm::exp(-2.0 * p as f64 - 0.7),
-        );
-        let safety = libm::exp(-2.0 - 0.7 / (p as f64 - 1.0));
+        let reuse = same(inputs, self.inputs);
+        self.inputs = inputs;
+        if !reuse {
+            self.pending = None;
+        }
         let mut steps = 0u64;
-        while *t < t_end {
+        loop {
+            if let Some(pd) = &self.pending {
+                let end = pd.t0 + pd.h;
+                if *t >= pd.t0 && *t <= end {
+                    if t_end <= end {
+                        if t_end > *t {
+                            *y = pd.at(t_end - pd.t0);
+                            *t = t_end;
+                        }
+                        return Ok(());
+                    }
+                    *y = pd.at(pd.h);
+                    *t = end;
+                }
+                // Run out (or not this point's: a state that was not ours).
+                self.pending = None;
+            }
+            if *t >= t_end {
+                return Ok(());
+            }
             if steps >= MAX_STEPS_PER_CALL {
                 return Err(IntegrationError::TooManySteps { t: *t });
             }
+            if rtol < f64::EPSILON {
+                // The bounds on the last terms are below the rounding of the sum itself:
+                // only a step of zero length meets them (DOP853's step underflows too).
+                return Err(IntegrationError::StepSizeUnderflow { t: *t, h: 0.0 });
+            }
             let left = t_end - *t;
-            let mut inv_w = [0.0; N];
-            for i in 0..N {
-                inv_w[i] = 1.0 / (scales.nominal[i] + scales.relative[i] * y[i].abs());
+            let step = self.step(sys, *t, y, rtol, scales, (!reuse).then_some(left))?;
+            steps += 1;
+            if reuse {
+                if step.h < left && step.h < resolvable(*t) {
+                    return Err(IntegrationError::StepSizeUnderflow { t: *t, h: step.h });
+                }
+                self.pending = Some(step);
+                continue;
             }
-            let norm = |ys: &[Series; N], k: usize| {
-                let mut m = 0.0f64;
-                for i in 0..N {
-                    m = m.max(ys[i].c[k].abs() * inv_w[i]);
-                }
-                m
-            };
-            // The jet: after evaluation k the coefficients of orders 0 ..= k+1 are known.
-            let mut ys = [Series::cst(0.0); N];
-            for i in 0..N {
-                ys[i] = Series::from_coefficients(&[y[i]], 1);
-            }
-            let time = Series::linear(*t, 1.0);
-            let mut order = p;
-            let mut left_pow = left;
-            for k in 0..p {
-                for s in ys.iter_mut() {
-                    s.n = k + 1;
-                }
-                let f = sys.rhs(time, &ys);
-                self.stats.rhs_evals += 1;
-                let inv = 1.0 / (k + 1) as f64;
-                for i in 0..N {
-                    ys[i].c[k + 1] = f[i].c[k] * inv;
-                }
-                let q = k + 1;
-                let prev_pow = left_pow;
-                left_pow *= left;
-                if q >= 2
-                    && q < p
-                    && norm(&ys, q - 1) * prev_pow <= bound_prev
-                    && norm(&ys, q) * left_pow <= bound_last
-                {
-                    order = q;
-                    break;
-                }
-            }
-            let mut h = left;
-            if order == p {
-                let radius = |k: usize| {
-                    let m = norm(&ys, k);
-                    if m > 0.0 {
-                        libm::pow(m, -1.0 / k as f64)
-                    } else {
-                        f64::INFINITY
-                    }
-                };
-                let h_jz = safety * radius(p - 1).min(radius(p));
-                if !(h_jz > 0.0) {
-                    // NaN (a non-finite coefficient) or zero.
-                    return Err(IntegrationError::NonFinite { t: *t });
-                }
-                self.h = h_jz;
-                h = h_jz.min(left);
-            }
-            if let Some(i) = sys.sign_read() {
-                let sign = ys[i].sign();
-                let at = |h: f64| horner(&ys[i].c, order, h) * sign;
-                if at(h) < 0.0 {
-                    let (mut lo, mut hi) = (0.0, h);
-                    for _ in 0..60 {
-                        let mid = 0.5 * (lo + hi);
-                        if at(mid) < 0.0 {
-                            hi = mid;
-                        } else {
-                            lo = mid;
-                        }
-                    }
-                    // Just past the zero: the next step starts on the new side.
-                    h = hi;
-                }
-            }
+            let h = step.h.min(left);
             if h < left && h < resolvable(*t) {
                 return Err(IntegrationError::StepSizeUnderflow { t: *t, h });
             }
-            let mut y_new = [0.0; N];
-            for i in 0..N {
-                y_new[i] = horner(&ys[i].c, order, h);
-            }
+            let y_new = step.at(h);
             if !y_new.iter().all(|v| v.is_finite()) {
                 return Err(IntegrationError::NonFinite { t: *t });
             }
             *y = y_new;
             *t = if h == left { t_end } else { *t + h };
-            if h < self.h || order < p {
-                self.stats.rejected += 1;
-            }
-            self.order = order as u64;
-            self.stats.steps += 1;
-            steps += 1;
         }
-        Ok(())
+    }
+
+    /// One step from (t, y): the jet, its order and length. With `shorten = Some(left)`
+    /// the jet stops at the lowest order q whose last two terms at `left` are within the
+    /// bounds of a full step (then the step is `left`); else the order is the
+    /// Jorba–Zou order p for `rtol` and the step ρ e^{−2−0.7/(p−1)}, ρ the radius the
+    /// last two coefficients give. Either way the step ends at the next zero of the
+    /// component whose sign the system reads.
+    fn step<Sys: TaylorSystem<N>>(
+        &mut self,
+        sys: &Sys,
+        t: f64,
+        y: &[f64; N],
+        rtol: f64,
+        scales: &Scales<N>,
+        shorten: Option<f64>,
+    ) -> Result<Pending<N>, IntegrationError> {
+        let p = order_for(rtol);
+        // What the last two weighted terms of a full step of order p are at most.
+        let (bound_prev, bound_last) = (
+            libm::exp(-2.0 * (p as f64 - 1.0) - 0.7),
+            libm::exp(-2.0 * p as f64 - 0.7),
+        );
+        let mut inv_w = [0.0; N];
+        for i in 0..N {
+            inv_w[i] = 1.0 / (scales.nominal[i] + scales.relative[i] * y[i].abs());
+        }
+        let norm = |ys: &[Series; N], k: usize| {
+            let mut m = 0.0f64;
+            for i in 0..N {
+                m = m.max(ys[i].c[k].abs() * inv_w[i]);
+            }
+            m
+        };
+        // The jet: after evaluation k the coefficients of orders 0 ..= k+1 are known.
+        let mut ys = [Series::cst(0.0); N];
+        for i in 0..N {
+            ys[i] = Series::from_coefficients(&[y[i]], 1);
+        }
+        let time = Series::linear(t, 1.0);
+        let mut order = p;
+        let left = shorten.unwrap_or(0.0);
+        let mut left_pow = left;
+        for k in 0..p {
+            for s in ys.iter_mut() {
+                s.n = k + 1;
+            }
+            let f = sys.rhs(time, &ys);
+            self.stats.rhs_evals += 1;
+            let inv = 1.0 / (k + 1) as f64;
+            for i in 0..N {
+                ys[i].c[k + 1] = f[i].c[k] * inv;
+            }
+            let q = k + 1;
+            let prev_pow = left_pow;
+            left_pow *= left;
+            if shorten.is_some()
+                && q >= 2
+                && q < p
+                && norm(&ys, q - 1) * prev_pow <= bound_prev
+                && norm(&ys, q) * left_pow <= bound_last
+            {
+                order = q;
+                break;
+            }
+        }
+        let mut h = left;
+        if order == p {
+            let radius = |k: usize| {
+                let m = norm(&ys, k);
+                if m > 0.0 {
+                    libm::pow(m, -1.0 / k as f64)
+                } else {
+                    f64::INFINITY
+                }
+            };
+            let h_jz = libm::exp(-2.0 - 0.7 / (p as f64 - 1.0)) * radius(p - 1).min(radius(p));
+            if h_jz.is_nan() || h_jz <= 0.0 {
+                // NaN (a non-finite coefficient) or zero.
+                return Err(IntegrationError::NonFinite { t });
+            }
+            if !h_jz.is_finite() {
+                // Every coefficient zero: the solution is constant; one step to the end.
+                h = if shorten.is_some() { left } else { f64::MAX };
+            } else {
+                self.h = h_jz;
+                h = if shorten.is_some() {
+                    h_jz.min(left)
+                } else {
+                    h_jz
+                };
+            }
+        }
+        let mut shortened = order < p || h < self.h;
+        if let Some(i) = sys.sign_read() {
+            let sign = ys[i].sign();
+            let at = |h: f64| horner(&ys[i].c, order, h) * sign;
+            if at(h) < 0.0 {
+                let (mut lo, mut hi) = (0.0, h);
+                for _ in 0..60 {
+                    let mid = 0.5 * (lo + hi);
+                    if at(mid) < 0.0 {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                // Just past the zero: the next step starts on the new side.
+                h = hi;
+                shortened = true;
+            }
+        }
+        if shortened {
+            self.stats.rejected += 1;
+        }
+        self.order = order as u64;
+        self.stats.steps += 1;
+        let mut c = [[0.0; LEN]; N];
+        for i in 0..N {
+            c[i] = ys[i].c;
+        }
+        Ok(Pending { c, order, t0: t, h })
     }
 }
 
 /// The logSolver line's part: steps, shortened steps, series evaluations, the last
 /// order and full step.
-impl fmt::Display for Taylor {
+impl<const N: usize> fmt::Display for Taylor<N> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let s = self.stats;
         write!(
@@ -278,12 +460,13 @@ mod tests {
     fn oscillator_matches_its_closed_form_to_the_tolerance_at_every_order() {
         let w = 3.0;
         for rtol in [1e-6, 1e-9, 1e-12, 1e-15] {
+            // (rtol below f64::EPSILON is refused: see non_finite_solutions_fail_…)
             let mut ig = Taylor::default();
             let (mut t, mut y) = (0.0, [1.0, 0.0]);
             let mut max_err = 0.0f64;
             for i in 1..=200 {
                 let t_end = i as f64 * 0.137;
-                ig.integrate(&Oscillator(w), &mut t, &mut y, t_end, rtol, &scales())
+                ig.integrate(&Oscillator(w), &mut t, &mut y, t_end, rtol, &scales(), None)
                     .unwrap();
                 assert_eq!(t, t_end);
                 max_err = max_err.max((y[0] - (w * t).cos()).abs());
@@ -303,8 +486,16 @@ mod tests {
         // One long interval: many full steps of the Jorba–Zou order.
         let mut ig = Taylor::default();
         let (mut t, mut y) = (0.0, [1.0, 0.0]);
-        ig.integrate(&Oscillator(1.0), &mut t, &mut y, 100.0, 1e-10, &scales())
-            .unwrap();
+        ig.integrate(
+            &Oscillator(1.0),
+            &mut t,
+            &mut y,
+            100.0,
+            1e-10,
+            &scales(),
+            None,
+        )
+        .unwrap();
         assert!((y[0] - 100f64.cos()).abs() < 1e-8);
         // The last step, shortened to land on t = 100, may be of a lower order.
         assert!(ig.order as usize <= order_for(1e-10));
@@ -318,7 +509,7 @@ mod tests {
     fn time_enters_the_series() {
         let mut ig = Taylor::default();
         let (mut t, mut y) = (0.0, [0.25]);
-        ig.integrate(&Forced, &mut t, &mut y, 7.0, 1e-12, &scales())
+        ig.integrate(&Forced, &mut t, &mut y, 7.0, 1e-12, &scales(), None)
             .unwrap();
         assert!(
             (y[0] - (7f64.sin() + 24.5 + 0.25)).abs() < 1e-10,
@@ -331,7 +522,7 @@ mod tests {
     fn a_step_stops_at_a_sign_change_it_reads() {
         let mut ig = Taylor::default();
         let (mut t, mut y) = (0.0, [0.3]);
-        ig.integrate(&Decay, &mut t, &mut y, 1.0, 1e-10, &scales())
+        ig.integrate(&Decay, &mut t, &mut y, 1.0, 1e-10, &scales(), None)
             .unwrap();
         assert!((y[0] + 0.7).abs() < 1e-14, "{}", y[0]);
         assert!(ig.stats.steps >= 2);
@@ -347,13 +538,89 @@ mod tests {
         }
         let mut ig = Taylor::default();
         let (mut t, mut y) = (0.0, [1.0]);
-        let r = ig.integrate(&Blowup, &mut t, &mut y, 2.0, 1e-8, &scales());
+        let r = ig.integrate(&Blowup, &mut t, &mut y, 2.0, 1e-8, &scales(), None);
         // y = 1/(1 − t): the steps shrink towards the pole (moved by the tolerance's
         // errors) until they underflow.
         assert!(r.is_err(), "{r:?}");
         assert!((t - 1.0).abs() < 1e-9 && y[0].is_finite(), "t = {t}");
-        let w = ig.to_words();
-        assert_eq!(Taylor::from_words(w).unwrap().stats, ig.stats);
-        assert!(Taylor::from_words([f64::NAN.to_bits(), 0, 0, 0]).is_err());
+        let mut w = Vec::new();
+        ig.to_words(&mut |x| w.push(x));
+        let read = |w: &[u64]| {
+            let mut it = w.iter().copied();
+            Taylor::<1>::from_words(&mut || it.next().ok_or("truncated".to_string()), |m| m)
+        };
+        assert_eq!(read(&w).unwrap(), ig);
+        let mut bad = w.clone();
+        bad[0] = f64::NAN.to_bits();
+        assert!(read(&bad).unwrap_err().contains("NaN"));
+        // A tolerance below the unit roundoff cannot be met by any step.
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        let r = Taylor::default().integrate(
+            &Oscillator(1.0),
+            &mut t,
+            &mut y,
+            1.0,
+            1e-300,
+            &scales(),
+            None,
+        );
+        assert!(
+            matches!(r, Err(IntegrationError::StepSizeUnderflow { .. })),
+            "{r:?}"
+        );
+        assert_eq!((t, y), (0.0, [1.0, 0.0]));
+    }
+
+    /// With a held key the steps are the method's full steps, the last one pending:
+    /// its polynomial answers the next end times, whatever their spacing, within the
+    /// tolerance of the closed form; the pending step survives the words.
+    #[test]
+    fn a_pending_step_answers_later_points() {
+        let w = 3.0;
+        let key = Some([1.0, 2.0]);
+        let run = |dt: f64| {
+            let mut ig = Taylor::default();
+            let (mut t, mut y) = (0.0, [1.0, 0.0]);
+            let mut out = Vec::new();
+            let n = (20.0 / dt).round() as usize;
+            for i in 1..=n {
+                let t_end = i as f64 * dt;
+                ig.integrate(&Oscillator(w), &mut t, &mut y, t_end, 1e-12, &scales(), key)
+                    .unwrap();
+                assert_eq!(t, t_end);
+                out.push((t, y[0]));
+            }
+            (ig, out)
+        };
+        let (fine, a) = run(0.01);
+        let (coarse, b) = run(0.1);
+        assert!(fine.pending.is_some());
+        // Nearly the same number of jets: the end times do not set the steps.
+        let (sf, sc) = (fine.stats.steps as f64, coarse.stats.steps as f64);
+        assert!((sf - sc).abs() <= 0.02 * sc + 2.0, "{sf} vs {sc} steps");
+        for (t, x) in a.iter().chain(b.iter()) {
+            assert!((x - (w * t).cos()).abs() < 1e-10, "t = {t}: {x}");
+        }
+        let mut words = Vec::new();
+        fine.to_words(&mut |x| words.push(x));
+        let mut it = words.iter().copied();
+        let back = Taylor::<2>::from_words(&mut || it.next().ok_or(()), |_| ()).unwrap();
+        assert_eq!(back, fine);
+        assert_eq!(it.next(), None);
+        // A new key drops the pending step and restarts from the state.
+        let mut ig = fine;
+        let (mut t, mut y) = (20.0, [(w * 20.0).cos(), -w * (w * 20.0).sin()]);
+        ig.integrate(
+            &Oscillator(w),
+            &mut t,
+            &mut y,
+            20.5,
+            1e-12,
+            &scales(),
+            Some([0.0, 0.0]),
+        )
+        .unwrap();
+        assert!(ig.pending.is_none());
+        assert!((y[0] - (w * 20.5).cos()).abs() < 1e-11);
     }
 }

@@ -9,7 +9,8 @@
 const MAGIC: &[u8; 8] = b"FMI2STAT";
 // 2: the layer's run (tolerance, start time, input rates) before the model's bytes,
 // and the solver's state tagged with its kind.
-const FORMAT_VERSION: u32 = 2;
+// 3: the exact solver's Taylor integrator (its pending step) in place of DOP853's memory.
+const FORMAT_VERSION: u32 = 3;
 
 /// Why a serialized state was refused.
 #[derive(Debug, Clone, PartialEq)]
