@@ -405,6 +405,11 @@ fn bench() -> Result<()> {
         );
         let mut x = Vec::new();
         let run = importer.run_with(value, profile_rtol.unwrap_or(1e-8), h, stop, set_m, &mut x)?;
+        if let Some(path) = &reference_out {
+            // With --profile, --reference OUT writes this run's x at every point.
+            let bytes: Vec<u8> = x.iter().flat_map(|v| v.to_le_bytes()).collect();
+            std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
+        }
         println!(
             "{name}: {:.2} ms, {} steps, x(stop) = {:e} m",
             run.seconds * 1e3,

@@ -9,8 +9,9 @@
 use super::dual::{Dual, Scalar};
 use super::fundamental::FundamentalMotion;
 use super::params::{Derived, Initial, Params, Torque};
+use super::series::Series;
 use super::solver::Solve;
-use super::taylor::{Taylor, TaylorSystem};
+use super::taylor::{Taylor, TaylorSystem, Work};
 use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
 
 /// Scale of the relative displacement for error control [m]: the GPE response is of
@@ -91,6 +92,51 @@ impl TaylorSystem<4> for Equations<'_> {
     /// The drag reads the sign of v1.
     fn sign_read(&self) -> Option<usize> {
         Some(1)
+    }
+
+    /// The recurrences of [`accelerations`], order k from orders 0 ..= k, keeping the
+    /// series of v1², v2², the wheel angle u = x2/R, sin u and cos u in `work`: O(k)
+    /// per order instead of re-evaluating the right-hand side on series (the generic
+    /// default, against which `hand_written_jet_equals_the_generic_one` checks this).
+    fn rhs_coefficient(&self, t: f64, y: &[Series; 4], k: usize, work: &mut Work) -> [f64; 4] {
+        let (p, d) = (self.p, self.d);
+        let [x1, v1, x, xd] = [&y[0].c, &y[1].c, &y[2].c, &y[3].c];
+        let [sq1, sq2, u, sn, cs, _] = work;
+        let v2 = |j: usize| v1[j] + xd[j];
+        u[k] = (x1[k] + x[k]) / p.r;
+        let (mut a, mut b) = (0.0, 0.0);
+        for j in 0..=k {
+            a += v1[j] * v1[k - j];
+            b += v2(j) * v2(k - j);
+        }
+        (sq1[k], sq2[k]) = (a, b);
+        if k == 0 {
+            (sn[0], cs[0]) = libm::sincos(u[0]);
+        } else {
+            let (mut ds, mut dc) = (0.0, 0.0);
+            for j in 1..=k {
+                let ju = j as f64 * u[j];
+                ds += ju * cs[k - j];
+                dc += ju * sn[k - j];
+            }
+            let inv = 1.0 / k as f64;
+            sn[k] = ds * inv;
+            cs[k] = -dc * inv;
+        }
+        let mut ecc = 0.0;
+        for j in 0..=k {
+            ecc += sq2[j] * cs[k - j];
+        }
+        let torque = match k {
+            0 => self.torque.at(t),
+            1 => self.torque.rate,
+            _ => 0.0,
+        };
+        let coupling = x[k] * p.s + xd[k] * p.k;
+        let a1 = (coupling - sq1[k] * y[1].sign() * p.c) / p.m1;
+        let eccentric = ecc * (p.m2 * p.e / (p.r * p.r));
+        let a2 = (-coupling + eccentric + torque / p.r) / d.m2_eff;
+        [v1[k], a1, xd[k], a2 - a1]
     }
 }
 
@@ -372,5 +418,72 @@ mod tests {
         let err = taylor_against_dop853(1e-8, 1e-13, 0.05, 1000.0);
         eprintln!("T = 1000 s, H = 0.05 s: max |dx| = {err:e} m");
         assert!(err < 1e-9, "{err:e}");
+    }
+
+    /// The exact equations' own recurrences give the coefficients the generic
+    /// right-hand side gives on series, at states with v1 > 0, v1 < 0, v1 = 0 and a
+    /// torque ramp, to every order.
+    #[test]
+    fn hand_written_jet_equals_the_generic_one() {
+        struct Generic<'a>(Equations<'a>);
+        impl TaylorSystem<4> for Generic<'_> {
+            fn rhs<S: Scalar>(&self, t: S, y: &[S; 4]) -> [S; 4] {
+                self.0.rhs_of(t, y)
+            }
+        }
+        let p = Params {
+            c: 30.0,
+            ..Params::default()
+        };
+        let d = p.derived();
+        let states = [
+            [3.0, 19.7, 1.2e-3, -0.03],
+            [-1.0, -4.0, -2e-4, 0.05],
+            [0.2, 0.0, 0.0, 0.0],
+        ];
+        for (n, y0) in states.iter().enumerate() {
+            let torque = Torque {
+                value: 1500.0,
+                rate: if n == 1 { 300.0 } else { 0.0 },
+                t0: 0.5,
+            };
+            let eq = Equations {
+                p: &p,
+                d: &d,
+                torque,
+            };
+            let generic = Generic(Equations {
+                p: &p,
+                d: &d,
+                torque,
+            });
+            let t = 0.7;
+            let mut ys = y0.map(|v| Series::from_coefficients(&[v], 1));
+            let mut work = [[0.0; crate::model::series::LEN]; crate::model::taylor::WORK];
+            for k in 0..16 {
+                for s in ys.iter_mut() {
+                    s.n = k + 1;
+                }
+                let a = eq.rhs_coefficient(t, &ys, k, &mut work);
+                let b = generic.rhs_coefficient(
+                    t,
+                    &ys,
+                    k,
+                    &mut [[0.0; crate::model::series::LEN]; crate::model::taylor::WORK],
+                );
+                for i in 0..4 {
+                    let tol = 1e-13 * b[i].abs().max(1e-300) + 1e-300;
+                    assert!(
+                        (a[i] - b[i]).abs() <= tol,
+                        "state {n} order {k} component {i}: {} vs {}",
+                        a[i],
+                        b[i]
+                    );
+                }
+                for i in 0..4 {
+                    ys[i].c[k + 1] = b[i] / (k + 1) as f64;
+                }
+            }
+        }
     }
 }

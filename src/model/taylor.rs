@@ -15,10 +15,31 @@ use real_display::Short;
 use super::dual::Scalar;
 use super::series::{Series, LEN, MAX_ORDER};
 
+/// Intermediate series a hand-written jet keeps from one order to the next within a
+/// step ([`TaylorSystem::rhs_coefficient`]); zero at the start of each step.
+pub type Work = [[f64; LEN]; WORK];
+/// How many intermediate series [`Work`] holds.
+pub const WORK: usize = 6;
+
 /// A system y' = f(t, y) whose right-hand side is written once for every [`Scalar`].
 pub trait TaylorSystem<const N: usize> {
     /// f(t, y).
     fn rhs<S: Scalar>(&self, t: S, y: &[S; N]) -> [S; N];
+    /// The coefficient of order k of f(t + τ, y(t + τ)), given the coefficients of y of
+    /// orders 0 ..= k (`y[i].n == k + 1`), called for k = 0, 1, 2, … in turn within a
+    /// step. By default [`TaylorSystem::rhs`] on the series: the right-hand side stays
+    /// written once, but each order re-evaluates the lower ones (O(p³) per step). A
+    /// system may give the same coefficients by its own recurrences in O(p²), keeping
+    /// its intermediate series in `work`; it is then tested against this default.
+    fn rhs_coefficient(&self, t: f64, y: &[Series; N], k: usize, work: &mut Work) -> [f64; N] {
+        let _ = work;
+        let f = self.rhs(Series::linear(t, 1.0), y);
+        let mut out = [0.0; N];
+        for (o, s) in out.iter_mut().zip(&f) {
+            *o = s.c[k];
+        }
+        out
+    }
     /// A component whose sign the right-hand side reads (through `abs`): a step does not
     /// run past its next zero, where the series of |y_i| stops being exact.
     fn sign_read(&self) -> Option<usize> {
@@ -315,7 +336,7 @@ impl<const N: usize> Taylor<N> {
         for i in 0..N {
             ys[i] = Series::from_coefficients(&[y[i]], 1);
         }
-        let time = Series::linear(t, 1.0);
+        let mut work = [[0.0; LEN]; WORK];
         let mut order = p;
         let left = shorten.unwrap_or(0.0);
         let mut left_pow = left;
@@ -323,11 +344,11 @@ impl<const N: usize> Taylor<N> {
             for s in ys.iter_mut() {
                 s.n = k + 1;
             }
-            let f = sys.rhs(time, &ys);
+            let f = sys.rhs_coefficient(t, &ys, k, &mut work);
             self.stats.rhs_evals += 1;
             let inv = 1.0 / (k + 1) as f64;
             for i in 0..N {
-                ys[i].c[k + 1] = f[i].c[k] * inv;
+                ys[i].c[k + 1] = f[i] * inv;
             }
             let q = k + 1;
             let prev_pow = left_pow;
