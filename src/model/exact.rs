@@ -95,38 +95,46 @@ impl TaylorSystem<4> for Equations<'_> {
     }
 
     /// The recurrences of [`accelerations`], order k from orders 0 ..= k, keeping the
-    /// series of v1², v2², the wheel angle u = x2/R, sin u and cos u in `work`: O(k)
+    /// series of v1², v2², j·u_j of the wheel angle u = x2/R, sin u, cos u and v2 in
+    /// `work`: O(k)
     /// per order instead of re-evaluating the right-hand side on series (the generic
     /// default, against which `hand_written_jet_equals_the_generic_one` checks this).
     fn rhs_coefficient(&self, t: f64, y: &[Series; 4], k: usize, work: &mut Work) -> [f64; 4] {
         let (p, d) = (self.p, self.d);
         let [x1, v1, x, xd] = [&y[0].c, &y[1].c, &y[2].c, &y[3].c];
-        let [sq1, sq2, u, sn, cs, _] = work;
-        let v2 = |j: usize| v1[j] + xd[j];
-        u[k] = (x1[k] + x[k]) / p.r;
-        let (mut a, mut b) = (0.0, 0.0);
-        for j in 0..=k {
-            a += v1[j] * v1[k - j];
-            b += v2(j) * v2(k - j);
-        }
-        (sq1[k], sq2[k]) = (a, b);
+        let [sq1, sq2, ju, sn, cs, v2] = work;
+        v2[k] = v1[k] + xd[k];
+        // j·u_j for the angle u = x2/R: the factor both sin/cos sums take.
+        ju[k] = k as f64 * (x1[k] + x[k]) / p.r;
+        // a_k of a² = Σ_j a_j a_{k−j}, each pair once.
+        let square = |a: &[f64]| {
+            let (lo, hi) = (&a[..k.div_ceil(2)], &a[k / 2 + 1..=k]);
+            let pairs: f64 = lo.iter().zip(hi.iter().rev()).map(|(x, y)| x * y).sum();
+            let mid = if k.is_multiple_of(2) { a[k / 2] * a[k / 2] } else { 0.0 };
+            2.0 * pairs + mid
+        };
+        (sq1[k], sq2[k]) = (square(&v1[..]), square(&v2[..]));
         if k == 0 {
-            (sn[0], cs[0]) = libm::sincos(u[0]);
+            (sn[0], cs[0]) = libm::sincos((x1[0] + x[0]) / p.r);
         } else {
             let (mut ds, mut dc) = (0.0, 0.0);
-            for j in 1..=k {
-                let ju = j as f64 * u[j];
-                ds += ju * cs[k - j];
-                dc += ju * sn[k - j];
+            for ((j, c), s) in ju[1..=k]
+                .iter()
+                .zip(cs[..k].iter().rev())
+                .zip(sn[..k].iter().rev())
+            {
+                ds += j * c;
+                dc += j * s;
             }
             let inv = 1.0 / k as f64;
             sn[k] = ds * inv;
             cs[k] = -dc * inv;
         }
-        let mut ecc = 0.0;
-        for j in 0..=k {
-            ecc += sq2[j] * cs[k - j];
-        }
+        let ecc: f64 = sq2[..=k]
+            .iter()
+            .zip(cs[..=k].iter().rev())
+            .map(|(a, b)| a * b)
+            .sum();
         let torque = match k {
             0 => self.torque.at(t),
             1 => self.torque.rate,

@@ -247,6 +247,19 @@ impl<const N: usize> Taylor<N> {
         if !reuse {
             self.pending = None;
         }
+        // The order; what the last two weighted terms of a full step of order p are at
+        // most; the Jorba–Zou safety factor (computed once a step is needed: a point
+        // the pending step answers costs one Horner sum).
+        let bounds = || {
+            let p = order_for(rtol);
+            (
+                p,
+                libm::exp(-2.0 * (p as f64 - 1.0) - 0.7),
+                libm::exp(-2.0 * p as f64 - 0.7),
+                libm::exp(-2.0 - 0.7 / (p as f64 - 1.0)),
+            )
+        };
+        let mut known = None;
         let mut steps = 0u64;
         loop {
             if let Some(pd) = &self.pending {
@@ -277,7 +290,8 @@ impl<const N: usize> Taylor<N> {
                 return Err(IntegrationError::StepSizeUnderflow { t: *t, h: 0.0 });
             }
             let left = t_end - *t;
-            let step = self.step(sys, *t, y, rtol, scales, (!reuse).then_some(left))?;
+            let b = *known.get_or_insert_with(bounds);
+            let step = self.step(sys, *t, y, b, scales, (!reuse).then_some(left))?;
             steps += 1;
             if reuse {
                 if step.h < left && step.h < resolvable(*t) {
@@ -299,7 +313,8 @@ impl<const N: usize> Taylor<N> {
         }
     }
 
-    /// One step from (t, y): the jet, its order and length. With `shorten = Some(left)`
+    /// One step from (t, y): the jet, its order and length (`bounds`: the order p, the
+    /// bounds on the last two terms and the safety factor). With `shorten = Some(left)`
     /// the jet stops at the lowest order q whose last two terms at `left` are within the
     /// bounds of a full step (then the step is `left`); else the order is the
     /// Jorba–Zou order p for `rtol` and the step ρ e^{−2−0.7/(p−1)}, ρ the radius the
@@ -310,16 +325,11 @@ impl<const N: usize> Taylor<N> {
         sys: &Sys,
         t: f64,
         y: &[f64; N],
-        rtol: f64,
+        bounds: (usize, f64, f64, f64),
         scales: &Scales<N>,
         shorten: Option<f64>,
     ) -> Result<Pending<N>, IntegrationError> {
-        let p = order_for(rtol);
-        // What the last two weighted terms of a full step of order p are at most.
-        let (bound_prev, bound_last) = (
-            libm::exp(-2.0 * (p as f64 - 1.0) - 0.7),
-            libm::exp(-2.0 * p as f64 - 0.7),
-        );
+        let (p, bound_prev, bound_last, safety) = bounds;
         let mut inv_w = [0.0; N];
         for i in 0..N {
             inv_w[i] = 1.0 / (scales.nominal[i] + scales.relative[i] * y[i].abs());
@@ -373,7 +383,7 @@ impl<const N: usize> Taylor<N> {
                     f64::INFINITY
                 }
             };
-            let h_jz = libm::exp(-2.0 - 0.7 / (p as f64 - 1.0)) * radius(p - 1).min(radius(p));
+            let h_jz = safety * radius(p - 1).min(radius(p));
             if h_jz.is_nan() || h_jz <= 0.0 {
                 // NaN (a non-finite coefficient) or zero.
                 return Err(IntegrationError::NonFinite { t });
