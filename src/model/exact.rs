@@ -110,7 +110,11 @@ impl TaylorSystem<4> for Equations<'_> {
         let square = |a: &[f64]| {
             let (lo, hi) = (&a[..k.div_ceil(2)], &a[k / 2 + 1..=k]);
             let pairs: f64 = lo.iter().zip(hi.iter().rev()).map(|(x, y)| x * y).sum();
-            let mid = if k.is_multiple_of(2) { a[k / 2] * a[k / 2] } else { 0.0 };
+            let mid = if k.is_multiple_of(2) {
+                a[k / 2] * a[k / 2]
+            } else {
+                0.0
+            };
             2.0 * pairs + mid
         };
         (sq1[k], sq2[k]) = (square(&v1[..]), square(&v2[..]));
