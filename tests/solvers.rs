@@ -111,3 +111,33 @@ fn approximate_solvers_refuse_what_they_cannot_solve() {
         assert_eq!(f.step(0.0, 0.1), OK);
     }
 }
+
+/// While M is held the exact solver's pending Taylor step answers the communication
+/// points: how the importer splits a span into steps (1 ms steps against alternating
+/// 3 ms and 7 ms ones, 0–20 s through the start of the run-up) moves x by no more than
+/// the tolerance's scale (rtol·1 mm = 1e-11 m at the default rtol) times ten. (Saving
+/// and restoring that state is bit for bit:
+/// `every_solver_restores_its_state_bit_for_bit_in_another_instance`.)
+#[test]
+fn exact_results_do_not_depend_on_how_a_span_is_split() {
+    let (fine, split) = (started(solver::exact), started(solver::exact));
+    let (mut tf, mut ts) = (0.0f64, 0.0f64);
+    let mut max = 0.0f64;
+    for _ in 0..2000 {
+        for _ in 0..10 {
+            assert_eq!(fine.step(tf, 0.001), OK, "{}", fine.last_error());
+            tf += 0.001;
+        }
+        for h in [0.003, 0.007] {
+            assert_eq!(split.step(ts, h), OK, "{}", split.last_error());
+            ts += h;
+        }
+        // The two sums of step sizes round apart by less than 1e-10 s (x moves by
+        // |ẋ| < 0.1 m/s times that, 1e-11 m at most).
+        assert!((tf - ts).abs() < 1e-10, "{tf} vs {ts}");
+        let (a, b) = (fine.get(&[vr::x])[0], split.get(&[vr::x])[0]);
+        max = max.max((a - b).abs());
+    }
+    eprintln!("max |x(1 ms steps) - x(3 + 7 ms steps)| = {max:e} m");
+    assert!(max < 1e-10, "{max:e}");
+}
