@@ -9,7 +9,7 @@
 use super::dual::{Dual, Scalar};
 use super::fundamental::FundamentalMotion;
 use super::params::{Derived, Initial, Params, Torque};
-use super::series::Series;
+use super::series::{sign, LEN};
 use super::solver::Solve;
 use super::taylor::{Taylor, TaylorSystem, Work};
 use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
@@ -99,9 +99,9 @@ impl TaylorSystem<4> for Equations<'_> {
     /// `work`: O(k)
     /// per order instead of re-evaluating the right-hand side on series (the generic
     /// default, against which `hand_written_jet_equals_the_generic_one` checks this).
-    fn rhs_coefficient(&self, t: f64, y: &[Series; 4], k: usize, work: &mut Work) -> [f64; 4] {
+    fn rhs_coefficient(&self, t: f64, y: &[[f64; LEN]; 4], k: usize, work: &mut Work) -> [f64; 4] {
         let (p, d) = (self.p, self.d);
-        let [x1, v1, x, xd] = [&y[0].c, &y[1].c, &y[2].c, &y[3].c];
+        let [x1, v1, x, xd] = y;
         let [sq1, sq2, ju, sn, cs, v2] = work;
         v2[k] = v1[k] + xd[k];
         // j·u_j for the angle u = x2/R: the factor both sin/cos sums take.
@@ -145,7 +145,7 @@ impl TaylorSystem<4> for Equations<'_> {
             _ => 0.0,
         };
         let coupling = x[k] * p.s + xd[k] * p.k;
-        let a1 = (coupling - sq1[k] * y[1].sign() * p.c) / p.m1;
+        let a1 = (coupling - sq1[k] * sign(&v1[..=k]) * p.c) / p.m1;
         let eccentric = ecc * (p.m2 * p.e / (p.r * p.r));
         let a2 = (-coupling + eccentric + torque / p.r) / d.m2_eff;
         [v1[k], a1, xd[k], a2 - a1]
@@ -470,18 +470,19 @@ mod tests {
                 torque,
             });
             let t = 0.7;
-            let mut ys = y0.map(|v| Series::from_coefficients(&[v], 1));
-            let mut work = [[0.0; crate::model::series::LEN]; crate::model::taylor::WORK];
+            let mut ys = y0.map(|v| {
+                let mut c = [0.0; LEN];
+                c[0] = v;
+                c
+            });
+            let mut work = [[0.0; LEN]; crate::model::taylor::WORK];
             for k in 0..16 {
-                for s in ys.iter_mut() {
-                    s.n = k + 1;
-                }
                 let a = eq.rhs_coefficient(t, &ys, k, &mut work);
                 let b = generic.rhs_coefficient(
                     t,
                     &ys,
                     k,
-                    &mut [[0.0; crate::model::series::LEN]; crate::model::taylor::WORK],
+                    &mut [[0.0; LEN]; crate::model::taylor::WORK],
                 );
                 for i in 0..4 {
                     let tol = 1e-13 * b[i].abs().max(1e-300) + 1e-300;
@@ -493,7 +494,7 @@ mod tests {
                     );
                 }
                 for i in 0..4 {
-                    ys[i].c[k + 1] = b[i] / (k + 1) as f64;
+                    ys[i][k + 1] = b[i] / (k + 1) as f64;
                 }
             }
         }

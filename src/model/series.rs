@@ -76,11 +76,16 @@ impl Series {
     /// The sign of the series just after τ = 0: of its first nonzero known coefficient
     /// (+1 when all are zero).
     pub fn sign(&self) -> f64 {
-        self.c[..self.n]
-            .iter()
-            .find(|&&a| a != 0.0)
-            .map_or(1.0, |&a| if a < 0.0 { -1.0 } else { 1.0 })
+        sign(&self.c[..self.n])
     }
+}
+
+/// The sign of the series with coefficients `c` just after τ = 0: of its first nonzero
+/// coefficient (+1 when all are zero).
+pub fn sign(c: &[f64]) -> f64 {
+    c.iter()
+        .find(|&&a| a != 0.0)
+        .map_or(1.0, |&a| if a < 0.0 { -1.0 } else { 1.0 })
 }
 
 impl Add for Series {

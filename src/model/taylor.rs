@@ -13,7 +13,7 @@ use dop853::{IntegrationError, Stats, MAX_STEPS_PER_CALL};
 use real_display::Short;
 
 use super::dual::Scalar;
-use super::series::{Series, LEN, MAX_ORDER};
+use super::series::{sign, Series, LEN, MAX_ORDER};
 
 /// Intermediate series a hand-written jet keeps from one order to the next within a
 /// step ([`TaylorSystem::rhs_coefficient`]); zero at the start of each step.
@@ -26,14 +26,16 @@ pub trait TaylorSystem<const N: usize> {
     /// f(t, y).
     fn rhs<S: Scalar>(&self, t: S, y: &[S; N]) -> [S; N];
     /// The coefficient of order k of f(t + τ, y(t + τ)), given the coefficients of y of
-    /// orders 0 ..= k (`y[i].n == k + 1`), called for k = 0, 1, 2, … in turn within a
-    /// step. By default [`TaylorSystem::rhs`] on the series: the right-hand side stays
-    /// written once, but each order re-evaluates the lower ones (O(p³) per step). A
-    /// system may give the same coefficients by its own recurrences in O(p²), keeping
-    /// its intermediate series in `work`; it is then tested against this default.
-    fn rhs_coefficient(&self, t: f64, y: &[Series; N], k: usize, work: &mut Work) -> [f64; N] {
+    /// orders 0 ..= k (`y[i][j]` of order j; the higher ones are zero), called for
+    /// k = 0, 1, 2, … in turn within a step. By default [`TaylorSystem::rhs`] on
+    /// [`Series`]: the right-hand side stays written once, but each order re-evaluates
+    /// the lower ones (O(p³) per step). A system may give the same coefficients by its
+    /// own recurrences in O(p²), keeping its intermediate series in `work`; it is then
+    /// tested against this default.
+    fn rhs_coefficient(&self, t: f64, y: &[[f64; LEN]; N], k: usize, work: &mut Work) -> [f64; N] {
         let _ = work;
-        let f = self.rhs(Series::linear(t, 1.0), y);
+        let ys = y.map(|c| Series { c, n: k + 1 });
+        let f = self.rhs(Series::linear(t, 1.0), &ys);
         let mut out = [0.0; N];
         for (o, s) in out.iter_mut().zip(&f) {
             *o = s.c[k];
@@ -334,31 +336,34 @@ impl<const N: usize> Taylor<N> {
         for i in 0..N {
             inv_w[i] = 1.0 / (scales.nominal[i] + scales.relative[i] * y[i].abs());
         }
-        let norm = |ys: &[Series; N], k: usize| {
+        let norm = |c: &[[f64; LEN]; N], k: usize| {
             let mut m = 0.0f64;
             for i in 0..N {
-                m = m.max(ys[i].c[k].abs() * inv_w[i]);
+                m = m.max(c[i][k].abs() * inv_w[i]);
             }
             m
         };
-        // The jet: after evaluation k the coefficients of orders 0 ..= k+1 are known.
-        let mut ys = [Series::cst(0.0); N];
-        for i in 0..N {
-            ys[i] = Series::from_coefficients(&[y[i]], 1);
+        // The jet, built in the step it returns: after evaluation k the coefficients
+        // of orders 0 ..= k+1 are known.
+        let mut pd = Pending {
+            c: [[0.0; LEN]; N],
+            order: p,
+            t0: t,
+            h: 0.0,
+        };
+        for (c, &v) in pd.c.iter_mut().zip(y) {
+            c[0] = v;
         }
         let mut work = [[0.0; LEN]; WORK];
         let mut order = p;
         let left = shorten.unwrap_or(0.0);
         let mut left_pow = left;
         for k in 0..p {
-            for s in ys.iter_mut() {
-                s.n = k + 1;
-            }
-            let f = sys.rhs_coefficient(t, &ys, k, &mut work);
+            let f = sys.rhs_coefficient(t, &pd.c, k, &mut work);
             self.stats.rhs_evals += 1;
             let inv = 1.0 / (k + 1) as f64;
-            for i in 0..N {
-                ys[i].c[k + 1] = f[i] * inv;
+            for (c, fi) in pd.c.iter_mut().zip(f) {
+                c[k + 1] = fi * inv;
             }
             let q = k + 1;
             let prev_pow = left_pow;
@@ -366,8 +371,8 @@ impl<const N: usize> Taylor<N> {
             if shorten.is_some()
                 && q >= 2
                 && q < p
-                && norm(&ys, q - 1) * prev_pow <= bound_prev
-                && norm(&ys, q) * left_pow <= bound_last
+                && norm(&pd.c, q - 1) * prev_pow <= bound_prev
+                && norm(&pd.c, q) * left_pow <= bound_last
             {
                 order = q;
                 break;
@@ -376,7 +381,7 @@ impl<const N: usize> Taylor<N> {
         let mut h = left;
         if order == p {
             let radius = |k: usize| {
-                let m = norm(&ys, k);
+                let m = norm(&pd.c, k);
                 if m > 0.0 {
                     libm::pow(m, -1.0 / k as f64)
                 } else {
@@ -402,8 +407,8 @@ impl<const N: usize> Taylor<N> {
         }
         let mut shortened = order < p || h < self.h;
         if let Some(i) = sys.sign_read() {
-            let sign = ys[i].sign();
-            let at = |h: f64| horner(&ys[i].c, order, h) * sign;
+            let sign = sign(&pd.c[i][..=order]);
+            let at = |h: f64| horner(&pd.c[i], order, h) * sign;
             if at(h) < 0.0 {
                 let (mut lo, mut hi) = (0.0, h);
                 for _ in 0..60 {
@@ -424,11 +429,8 @@ impl<const N: usize> Taylor<N> {
         }
         self.order = order as u64;
         self.stats.steps += 1;
-        let mut c = [[0.0; LEN]; N];
-        for i in 0..N {
-            c[i] = ys[i].c;
-        }
-        Ok(Pending { c, order, t0: t, h })
+        (pd.order, pd.h) = (order, h);
+        Ok(pd)
     }
 }
 
