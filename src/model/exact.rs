@@ -1,5 +1,7 @@
 //! The exact solver: the nonlinear equations (1)–(2) with the pure-rolling force
-//! eliminated (`docs/physics.md` §2), integrated by DOP853.
+//! eliminated (`docs/physics.md` §2), integrated by the Taylor method
+//! ([`super::taylor`], `docs/physics.md` §13); [`Dop853Oracle`] integrates the same
+//! equations by DOP853, the independent check of the tests.
 //!
 //! State y = (x1, v1, x, ẋ) with x = x2 − x1: x is millimetres while x1 and x2 grow to
 //! kilometres, and integrating x directly keeps its error independent of |x1|.
@@ -7,7 +9,9 @@
 use super::dual::{Dual, Scalar};
 use super::fundamental::FundamentalMotion;
 use super::params::{Derived, Initial, Params, Torque};
+use super::series::{sign, LEN};
 use super::solver::Solve;
+use super::taylor::{Taylor, TaylorSystem, Work};
 use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
 
 /// Scale of the relative displacement for error control [m]: the GPE response is of
@@ -59,13 +63,92 @@ pub struct Equations<'a> {
     pub torque: Torque,
 }
 
+impl Equations<'_> {
+    /// y' = f(t, y) on any [`Scalar`]: values (f64, for DOP853 and the output rates)
+    /// and Taylor coefficients ([`super::series::Series`]) from one formula.
+    pub fn rhs_of<S: Scalar>(&self, t: S, y: &[S; 4]) -> [S; 4] {
+        let m = self.torque;
+        // As `Torque::at`, term by term: the same bits for f64.
+        let torque = if m.rate == 0.0 {
+            S::cst(m.value)
+        } else {
+            (t - m.t0) * m.rate + m.value
+        };
+        let (a1, a2) = accelerations(self.p, self.d, torque, y);
+        [y[1], a1, y[3], a2 - a1]
+    }
+}
+
 impl OdeSystem<4> for Equations<'_> {
     fn rhs(&self, t: f64, y: &[f64; 4], dy: &mut [f64; 4]) {
-        let (a1, a2) = accelerations(self.p, self.d, self.torque.at(t), y);
-        dy[0] = y[1];
-        dy[1] = a1;
-        dy[2] = y[3];
-        dy[3] = a2 - a1;
+        *dy = self.rhs_of(t, y);
+    }
+}
+
+impl TaylorSystem<4> for Equations<'_> {
+    fn rhs<S: Scalar>(&self, t: S, y: &[S; 4]) -> [S; 4] {
+        self.rhs_of(t, y)
+    }
+    /// The drag reads the sign of v1.
+    fn sign_read(&self) -> Option<usize> {
+        Some(1)
+    }
+
+    /// The recurrences of [`accelerations`], order k from orders 0 ..= k, keeping the
+    /// series of v1², v2², j·u_j of the wheel angle u = x2/R, sin u, cos u and v2 in
+    /// `work`: O(k)
+    /// per order instead of re-evaluating the right-hand side on series (the generic
+    /// default, against which `hand_written_jet_equals_the_generic_one` checks this).
+    fn rhs_coefficient(&self, t: f64, y: &[[f64; LEN]; 4], k: usize, work: &mut Work) -> [f64; 4] {
+        let (p, d) = (self.p, self.d);
+        let [x1, v1, x, xd] = y;
+        let [sq1, sq2, ju, sn, cs, v2] = work;
+        v2[k] = v1[k] + xd[k];
+        // j·u_j for the angle u = x2/R: the factor both sin/cos sums take.
+        ju[k] = k as f64 * (x1[k] + x[k]) / p.r;
+        // a_k of a² = Σ_j a_j a_{k−j}, each pair once.
+        let square = |a: &[f64]| {
+            let (lo, hi) = (&a[..k.div_ceil(2)], &a[k / 2 + 1..=k]);
+            let pairs: f64 = lo.iter().zip(hi.iter().rev()).map(|(x, y)| x * y).sum();
+            let mid = if k.is_multiple_of(2) {
+                a[k / 2] * a[k / 2]
+            } else {
+                0.0
+            };
+            2.0 * pairs + mid
+        };
+        (sq1[k], sq2[k]) = (square(&v1[..]), square(&v2[..]));
+        if k == 0 {
+            (sn[0], cs[0]) = libm::sincos((x1[0] + x[0]) / p.r);
+        } else {
+            let (mut ds, mut dc) = (0.0, 0.0);
+            for ((j, c), s) in ju[1..=k]
+                .iter()
+                .zip(cs[..k].iter().rev())
+                .zip(sn[..k].iter().rev())
+            {
+                ds += j * c;
+                dc += j * s;
+            }
+            let inv = 1.0 / k as f64;
+            sn[k] = ds * inv;
+            cs[k] = -dc * inv;
+        }
+        let ecc: f64 = sq2[..=k]
+            .iter()
+            .zip(cs[..=k].iter().rev())
+            .map(|(a, b)| a * b)
+            .sum();
+        let torque = match k {
+            0 => self.torque.at(t),
+            1 => self.torque.rate,
+            _ => 0.0,
+        };
+        let coupling = x[k] * p.s + xd[k] * p.k;
+        let a1 = (coupling - sq1[k] * sign(&v1[..=k]) * p.c) / p.m1;
+        let eccentric = ecc * (p.m2 * p.e / (p.r * p.r));
+        let a2 = (-coupling + eccentric + torque / p.r) / d.m2_eff;
+        [v1[k], a1, xd[k], a2 - a1]
     }
 }
 
@@ -127,8 +210,8 @@ pub fn held<const N: usize>(y: &[f64; N]) -> [Dual; N] {
 pub struct ExactSolver {
     /// (x1, v1, x, ẋ).
     pub y: [f64; 4],
-    /// Integrator memory (step size, counters).
-    pub integrator: Dop853,
+    /// Integrator memory (last step size, counters).
+    pub integrator: Taylor<4>,
     /// The fundamental motion driven by the same torque, integrated on its own (it is
     /// not part of the exact model; its own error control keeps y's steps unchanged),
     /// for the `v_fund` output and the resonance curve outputs that follow from it.
@@ -151,9 +234,48 @@ impl ExactSolver {
         let x2 = p.r * init.phi0;
         ExactSolver {
             y: [x2 - init.x0, init.v0, init.x0, init.xdot0],
-            integrator: Dop853::default(),
+            integrator: Taylor::default(),
             fundamental: FundamentalMotion::new(p, init),
         }
+    }
+}
+
+/// The exact equations integrated by DOP853 instead: the tests' independent check of
+/// the Taylor integrator (a different method on the same right-hand side).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Dop853Oracle {
+    /// (x1, v1, x, ẋ).
+    pub y: [f64; 4],
+    /// Integrator memory.
+    pub integrator: Dop853,
+}
+
+impl Dop853Oracle {
+    /// At the initial state, as [`ExactSolver::new`].
+    pub fn new(p: &Params, init: &Initial) -> Self {
+        Dop853Oracle {
+            y: ExactSolver::new(p, init).y,
+            integrator: Dop853::default(),
+        }
+    }
+
+    /// Advances from `t` to `t_end` (see [`Solve::advance`]).
+    pub fn advance(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: impl Into<Torque>,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        let eq = Equations {
+            p,
+            d,
+            torque: torque.into(),
+        };
+        self.integrator
+            .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
     }
 }
 
@@ -178,9 +300,18 @@ impl Solve for ExactSolver {
             return Err(e);
         }
         let eq = Equations { p, d, torque };
-        let r = self
-            .integrator
-            .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol));
+        // A held torque (and the tolerance) keys the pending Taylor step: while they
+        // stay, its polynomial answers the next communication points.
+        let inputs = (torque.rate == 0.0).then_some([torque.value, rtol]);
+        let r = self.integrator.integrate(
+            &eq,
+            t,
+            &mut self.y,
+            t_end,
+            rtol,
+            &tolerance(p, d, rtol),
+            inputs,
+        );
         if r.is_err() {
             self.fundamental = saved;
             let mut tf = t0;
@@ -195,8 +326,7 @@ impl Solve for ExactSolver {
     }
 
     fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
-        let mut dy = [0.0; 4];
-        Equations { p, d, torque }.rhs(torque.t0, &self.y, &mut dy);
+        let dy = Equations { p, d, torque }.rhs_of(torque.t0, &self.y);
         let m = Dual::new(torque.value, torque.rate);
         outputs_at(p, d, m, &moving(&self.y, &dy)).derivatives()
     }
@@ -209,7 +339,7 @@ impl Solve for ExactSolver {
         self.fundamental.speed()
     }
 
-    fn integrator(&self) -> &Dop853 {
+    fn integrator(&self) -> &dyn std::fmt::Display {
         &self.integrator
     }
 }
@@ -234,7 +364,7 @@ mod tests {
         };
         let y = [0.1, 10.0, 1e-3, 0.02];
         let mut dy = [0.0; 4];
-        eq.rhs(0.0, &y, &mut dy);
+        OdeSystem::rhs(&eq, 0.0, &y, &mut dy);
         let spring = 5.0e6 * 1e-3 + 1.0e4 * 0.02; // 5200 N
         let a1 = (spring - 1.0 * 100.0) / 10_000.0;
         let v2: f64 = 10.02;
@@ -247,5 +377,126 @@ mod tests {
         // F from the rolling balance Θ x2''/R = M − F R.
         let f = contact_force(&p, 1500.0, a2);
         assert!((p.theta * a2 / p.r - (1500.0 - f * p.r)).abs() < 1e-9);
+    }
+
+    /// The default experiment's start (v0 = 1 m/s, M = 1500 N·m).
+    fn start() -> (Params, Initial) {
+        let init = Initial {
+            v0: 1.0,
+            x0: 0.0,
+            xdot0: 0.0,
+            phi0: 0.0,
+        };
+        (Params::default(), init)
+    }
+
+    /// max |x_Taylor − x_DOP853| over communication points k·h up to `t_stop`.
+    fn taylor_against_dop853(rtol: f64, oracle_rtol: f64, h: f64, t_stop: f64) -> f64 {
+        let (p, init) = start();
+        let d = p.derived();
+        let (mut a, mut b) = (ExactSolver::new(&p, &init), Dop853Oracle::new(&p, &init));
+        let (mut ta, mut tb) = (0.0, 0.0);
+        let mut max = 0.0f64;
+        let n = (t_stop / h).round() as usize;
+        for i in 1..=n {
+            let t_end = i as f64 * h;
+            a.advance(&p, &d, 1500.0, rtol, &mut ta, t_end).unwrap();
+            b.advance(&p, &d, 1500.0, oracle_rtol, &mut tb, t_end)
+                .unwrap();
+            assert_eq!((ta, tb), (t_end, t_end));
+            max = max.max((a.y[2] - b.y[2]).abs());
+        }
+        max
+    }
+
+    /// The Taylor integrator and DOP853, two methods on one right-hand side, agree
+    /// through the resonance passage of the default experiment (0–100 s, H = 5 ms) at
+    /// tight tolerance, and the default tolerance stays within 1e-9 m of DOP853's
+    /// tight solution.
+    #[test]
+    fn taylor_agrees_with_dop853_through_the_resonance() {
+        let tight = taylor_against_dop853(1e-12, 1e-12, 0.005, 100.0);
+        eprintln!("rtol 1e-12 both: max |dx| = {tight:e} m");
+        assert!(tight < 1e-12, "{tight:e}");
+        let default = taylor_against_dop853(1e-8, 1e-13, 0.005, 100.0);
+        eprintln!("Taylor rtol 1e-8 vs DOP853 rtol 1e-13: max |dx| = {default:e} m");
+        assert!(default < 1e-9, "{default:e}");
+    }
+
+    /// At T = 1000 s the wheel turns at about 137 rad/s: the step follows from the
+    /// series, and the default tolerance stays within 1e-9 m.
+    #[test]
+    fn taylor_agrees_with_dop853_over_1000_s() {
+        let err = taylor_against_dop853(1e-8, 1e-13, 0.05, 1000.0);
+        eprintln!("T = 1000 s, H = 0.05 s: max |dx| = {err:e} m");
+        assert!(err < 1e-9, "{err:e}");
+    }
+
+    /// The exact equations' own recurrences give the coefficients the generic
+    /// right-hand side gives on series, at states with v1 > 0, v1 < 0, v1 = 0 and a
+    /// torque ramp, to every order.
+    #[test]
+    fn hand_written_jet_equals_the_generic_one() {
+        struct Generic<'a>(Equations<'a>);
+        impl TaylorSystem<4> for Generic<'_> {
+            fn rhs<S: Scalar>(&self, t: S, y: &[S; 4]) -> [S; 4] {
+                self.0.rhs_of(t, y)
+            }
+        }
+        let p = Params {
+            c: 30.0,
+            ..Params::default()
+        };
+        let d = p.derived();
+        let states = [
+            [3.0, 19.7, 1.2e-3, -0.03],
+            [-1.0, -4.0, -2e-4, 0.05],
+            [0.2, 0.0, 0.0, 0.0],
+        ];
+        for (n, y0) in states.iter().enumerate() {
+            let torque = Torque {
+                value: 1500.0,
+                rate: if n == 1 { 300.0 } else { 0.0 },
+                t0: 0.5,
+            };
+            let eq = Equations {
+                p: &p,
+                d: &d,
+                torque,
+            };
+            let generic = Generic(Equations {
+                p: &p,
+                d: &d,
+                torque,
+            });
+            let t = 0.7;
+            let mut ys = y0.map(|v| {
+                let mut c = [0.0; LEN];
+                c[0] = v;
+                c
+            });
+            let mut work = [[0.0; LEN]; crate::model::taylor::WORK];
+            for k in 0..16 {
+                let a = eq.rhs_coefficient(t, &ys, k, &mut work);
+                let b = generic.rhs_coefficient(
+                    t,
+                    &ys,
+                    k,
+                    &mut [[0.0; LEN]; crate::model::taylor::WORK],
+                );
+                for i in 0..4 {
+                    let tol = 1e-13 * b[i].abs().max(1e-300) + 1e-300;
+                    assert!(
+                        (a[i] - b[i]).abs() <= tol,
+                        "state {n} order {k} component {i}: {} vs {}",
+                        a[i],
+                        b[i]
+                    );
+                }
+                for i in 0..4 {
+                    ys[i][k + 1] = b[i] / (k + 1) as f64;
+                }
+            }
+        }
     }
 }

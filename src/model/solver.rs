@@ -7,6 +7,7 @@ use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
 use super::perturbation::{self, Expansion, PerturbationSolver};
 use super::steady::{self, SteadySolver};
+use super::taylor::Taylor;
 use dop853::{Dop853, IntegrationError};
 use real_display::Short;
 
@@ -56,7 +57,9 @@ impl SolverKind {
     }
 }
 
-/// The state of the chosen solver: plain `Copy` data.
+/// The state of the chosen solver: plain `Copy` data (the exact solver's pending
+/// Taylor step makes its variant the largest; boxing it would allocate in a step).
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Solver {
     /// See [`SolverKind::Exact`].
@@ -110,8 +113,8 @@ pub trait Solve {
         let v = self.fundamental_speed(p, d);
         (v, acceleration(p, d, torque, v))
     }
-    /// The integrator (its step-size memory and work counters).
-    fn integrator(&self) -> &Dop853;
+    /// The integrator's memory and work counters, for the logSolver line.
+    fn integrator(&self) -> &dyn std::fmt::Display;
 }
 
 /// `$body` with `$s` bound to the solver inside each variant.
@@ -206,25 +209,27 @@ impl Solver {
     /// The solver's state as 64-bit words, for serialized FMU states: a code of its
     /// kind first (so that the words describe their own layout, whatever the `solver`
     /// variable says now), then each state vector by the bits of its reals and each
-    /// integrator's memory ([`Dop853::to_words`]).
+    /// integrator's memory ([`Dop853::to_words`], [`Taylor::to_words`]).
     pub fn to_words(&self, out: &mut impl FnMut(u64)) {
         out(self.kind().code());
-        let mut ode = |y: &[f64], ig: &Dop853| {
+        let ode = |y: &[f64], ig: [u64; 4], out: &mut dyn FnMut(u64)| {
             y.iter().for_each(|x| out(x.to_bits()));
-            ig.to_words().into_iter().for_each(&mut *out);
+            ig.into_iter().for_each(out);
         };
         match self {
             Solver::Exact(s) => {
-                ode(&s.y, &s.integrator);
-                ode(&s.fundamental.y, &s.fundamental.integrator);
+                s.y.iter().for_each(|x| out(x.to_bits()));
+                s.integrator.to_words(out);
+                ode(&s.fundamental.y, s.fundamental.integrator.to_words(), out);
             }
-            Solver::Perturbation(s) => ode(&s.y, &s.integrator),
-            Solver::SteadyState(s) => ode(&s.motion.y, &s.motion.integrator),
+            Solver::Perturbation(s) => ode(&s.y, s.integrator.to_words(), out),
+            Solver::SteadyState(s) => ode(&s.motion.y, s.motion.integrator.to_words(), out),
         }
     }
 
     /// Reads back [`Solver::to_words`], refusing an unknown kind, a real that is not
-    /// finite and an integrator memory [`Dop853::from_words`] refuses; `next` gives the
+    /// finite and an integrator memory [`Dop853::from_words`] or [`Taylor::from_words`]
+    /// refuses; `next` gives the
     /// words (its error, say "truncated", passes through), `invalid` makes an error of a
     /// refusal's message.
     pub fn from_words<E>(
@@ -236,24 +241,32 @@ impl Solver {
             .into_iter()
             .find(|k| k.code() == code)
             .ok_or_else(|| invalid(format!("solver state code {code}")))?;
-        let mut ode = |y: &mut [f64]| -> Result<Dop853, E> {
+        let reals = |y: &mut [f64], next: &mut dyn FnMut() -> Result<u64, E>| {
             for x in y.iter_mut() {
                 *x = f64::from_bits(next()?);
                 if !x.is_finite() {
                     return Err(invalid(format!("a solver state value is {}", Short(*x))));
                 }
             }
+            Ok(())
+        };
+        let dop853 = |next: &mut dyn FnMut() -> Result<u64, E>| {
             let mut w = [0u64; 4];
             for x in &mut w {
                 *x = next()?;
             }
             Dop853::from_words(w).map_err(&invalid)
         };
+        let ode = |y: &mut [f64], next: &mut dyn FnMut() -> Result<u64, E>| {
+            reals(y, next)?;
+            dop853(next)
+        };
         Ok(match kind {
             SolverKind::Exact => {
                 let mut s = ExactSolver::default();
-                s.integrator = ode(&mut s.y)?;
-                s.fundamental.integrator = ode(&mut s.fundamental.y)?;
+                reals(&mut s.y, next)?;
+                s.integrator = Taylor::from_words(next, &invalid)?;
+                s.fundamental.integrator = ode(&mut s.fundamental.y, next)?;
                 Solver::Exact(s)
             }
             SolverKind::Perturbation | SolverKind::PerturbationCorrected => {
@@ -266,19 +279,19 @@ impl Solver {
                         Expansion::Corrected
                     },
                 };
-                s.integrator = ode(&mut s.y)?;
+                s.integrator = ode(&mut s.y, next)?;
                 Solver::Perturbation(s)
             }
             SolverKind::SteadyState => {
                 let mut s = SteadySolver::default();
-                s.motion.integrator = ode(&mut s.motion.y)?;
+                s.motion.integrator = ode(&mut s.motion.y, next)?;
                 Solver::SteadyState(s)
             }
         })
     }
 
     /// See [`Solve::integrator`].
-    pub fn integrator(&self) -> &Dop853 {
+    pub fn integrator(&self) -> &dyn std::fmt::Display {
         each!(self, s => s.integrator())
     }
 }
@@ -314,6 +327,8 @@ mod tests {
             let mut s = Solver::new(kind, &p, &init);
             let mut t = 0.0;
             s.advance(&p, &d, 1500.0, 1e-8, &mut t, 0.5).unwrap();
+            // A second step with the same torque leaves the exact solver a pending step.
+            s.advance(&p, &d, 1500.0, 1e-8, &mut t, 0.55).unwrap();
             let w = words(&s);
             assert_eq!(read(&w).unwrap(), s, "{kind:?}");
             assert!(read(&w[..w.len() - 1]).unwrap_err().contains("truncated"));
