@@ -283,6 +283,7 @@ fn store_impl(d: &Description) -> String {
         "impl VariableStore for Variables {{
     const VARIABLES: &'static [VarInfo] = VARIABLES;
     const INPUTS: &'static [u32] = INPUTS;
+    const OUTPUTS: &'static [u32] = OUTPUTS;
 {constants}    fn lookup(base_type: BaseType, vr: u32) -> Option<&'static VarInfo> {{
         let i = match (base_type, vr) {{
 {lookup}            _ => return None,

@@ -61,10 +61,12 @@ impl Run {
     /// (fmi2SetRealInputDerivatives); 0 after each step until it is set again, and for
     /// any value reference that is no real input.
     pub fn rate(&self, vr: u32) -> f64 {
-        self.inputs
-            .iter()
-            .position(|&i| i == vr)
-            .map_or(0.0, |i| self.rates[i])
+        self.slot(vr).map_or(0.0, |i| self.rates[i])
+    }
+
+    /// Where real input `vr`'s rate is kept.
+    fn slot(&self, vr: u32) -> Option<usize> {
+        self.inputs.iter().position(|&i| i == vr)
     }
 }
 
@@ -106,9 +108,15 @@ pub trait Model: Clone + Send + 'static {
     /// The `order`-th time derivative (1 ≤ order ≤ maxOutputDerivativeOrder, checked by
     /// the layer) of the real output `vr` now, or, with `known` an input,
     /// ∂vr/∂known: from the model's formulas, not by finite differences.
-    fn derivative(&self, run: &Run, vr: u32, by: By) -> Result<f64, String>;
+    /// (Only called when the description declares maxOutputDerivativeOrder > 0 or
+    /// providesDirectionalDerivative.)
+    fn derivative(&self, _run: &Run, _vr: u32, _by: By) -> Result<f64, String> {
+        Err("this model provides no derivatives".into())
+    }
     /// A line of solver statistics for the logSolver category.
-    fn step_log(&self, w: &mut dyn fmt::Write) -> fmt::Result;
+    fn step_log(&self, _w: &mut dyn fmt::Write) -> fmt::Result {
+        Ok(())
+    }
     /// Appends the model (its variables and solver state) to a serialized FMU state.
     /// The bytes must describe their own layout (a solver's state is tagged with the
     /// solver it belongs to), since they are read back whatever the variables say now.
@@ -226,24 +234,39 @@ fn check_finite(function: &str, name: &str, v: f64) -> CallResult {
     }
 }
 
-/// The first Real variable of the given causalities whose value is not finite.
+/// The first of the variables `vrs` whose real value is not finite.
 fn first_non_finite<V: VariableStore>(
     v: &V,
-    causalities: &[vars::Causality],
+    vrs: impl IntoIterator<Item = u32>,
 ) -> Option<(&'static VarInfo, f64)> {
-    V::VARIABLES
-        .iter()
-        .filter(|i| i.base_type == BaseType::Real && causalities.contains(&i.causality))
-        .find_map(|i| {
-            let x = v.get_real(i.value_reference)?;
-            (!x.is_finite()).then_some((i, x))
-        })
+    vrs.into_iter().find_map(|vr| {
+        let x = v.get_real(vr)?;
+        if x.is_finite() {
+            None
+        } else {
+            V::lookup(BaseType::Real, vr).map(|i| (i, x))
+        }
+    })
 }
 
-const COMPUTED: [vars::Causality; 2] = [
-    vars::Causality::CalculatedParameter,
-    vars::Causality::Output,
-];
+/// What the model computes: the calculated parameters and the outputs.
+fn computed<V: VariableStore>() -> impl Iterator<Item = u32> {
+    V::VARIABLES
+        .iter()
+        .filter(|i| {
+            matches!(
+                i.causality,
+                vars::Causality::CalculatedParameter | vars::Causality::Output
+            )
+        })
+        .map(|i| i.value_reference)
+}
+
+/// The outputs, from the generated list: what changes after initialization (the
+/// calculated parameters are fixed then), checked on every step.
+fn outputs<V: VariableStore>() -> impl Iterator<Item = u32> {
+    V::OUTPUTS.iter().copied()
+}
 
 impl<M: Model> Instance<M> {
     const MAGIC: u64 = magic(Desc::<M>::GUID, b"instance");
@@ -406,7 +429,7 @@ impl<M: Model> Instance<M> {
         model.initialize(&self.run);
         // The last line of defence behind the model's own checks and the declared
         // ranges: no run starts with a value that is not a number.
-        if let Some((info, x)) = first_non_finite(model.variables(), &COMPUTED) {
+        if let Some((info, x)) = first_non_finite(model.variables(), computed::<M::Variables>()) {
             return Err(error(format!(
                 "{F}: the parameters give {} = {}, not a finite number; change the parameters it depends on",
                 info.name,
@@ -447,7 +470,7 @@ impl<M: Model> Instance<M> {
             State::Instantiated | State::InitializationMode => {
                 let mut model = self.model.clone();
                 model.initialize(&self.run);
-                let found = first_non_finite(model.variables(), &COMPUTED);
+                let found = first_non_finite(model.variables(), computed::<M::Variables>());
                 if found.is_none() {
                     self.model = model;
                 }
@@ -457,7 +480,7 @@ impl<M: Model> Instance<M> {
                 // Only the outputs change; keep the values to put back.
                 let saved = *self.model.variables();
                 self.model.update_outputs(&self.run);
-                let found = first_non_finite(self.model.variables(), &COMPUTED);
+                let found = first_non_finite(self.model.variables(), outputs::<M::Variables>());
                 if found.is_some() {
                     *self.model.variables_mut() = saved;
                 }
@@ -609,9 +632,10 @@ impl<M: Model> Instance<M> {
                 )));
             }
             check_finite(F, info.name, value)?;
-            let i = self.run.inputs.iter().position(|&i| i == vr);
-            // The table lists every real input, so the lookup above found it there.
-            rates[i.unwrap_or(0)] = value;
+            // `real_of` found a real input, and the table lists every one.
+            if let Some(i) = self.run.slot(vr) {
+                rates[i] = value;
+            }
         }
         self.run.rates = rates;
         self.stale = true;
@@ -753,7 +777,7 @@ impl<M: Model> Instance<M> {
             // Behind the model's own checks: an output that is not a number ends the
             // run here, named, rather than being served with fmi2OK.
             if let Some((info, x)) =
-                first_non_finite(self.model.variables(), &[vars::Causality::Output])
+                first_non_finite(self.model.variables(), outputs::<M::Variables>())
             {
                 self.state = State::StepFailed;
                 return Err(CallError {
@@ -956,7 +980,8 @@ impl<M: Model> FmuState<M> {
             } else {
                 model.initialize(&run);
             }
-            if let Some((info, x)) = first_non_finite(model.variables(), &COMPUTED) {
+            if let Some((info, x)) = first_non_finite(model.variables(), computed::<M::Variables>())
+            {
                 return Err(DecodeError::Invalid(format!(
                     "it gives {} = {}, not a finite number",
                     info.name,

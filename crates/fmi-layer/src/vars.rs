@@ -142,6 +142,8 @@ pub trait VariableStore: Copy + Default {
     const VARIABLES: &'static [VarInfo];
     /// Value references of the real inputs, in ModelVariables order.
     const INPUTS: &'static [u32];
+    /// Value references of the outputs, in ModelVariables order.
+    const OUTPUTS: &'static [u32];
     /// modelIdentifier.
     const MODEL_IDENTIFIER: &'static str;
     /// GUID of the model description.
