@@ -1322,41 +1322,49 @@ mod tests {
     use super::*;
     use crate::snapshot::{DecodeError, Decoder, Encoder};
     use crate::vars::{VarInfo, VariableStore};
-    use crate::{By, Run, StepFailure};
+    use crate::{Run, StepFailure};
 
-    #[derive(Clone, Copy, Default, Debug)]
-    struct NoVariables;
-    impl VariableStore for NoVariables {
-        const VARIABLES: &'static [VarInfo] = &[];
-        const INPUTS: &'static [u32] = &[];
-        const MODEL_IDENTIFIER: &'static str = "Panicking";
-        const GUID: &'static str = "{panicking}";
-        const LOG_CATEGORIES: &'static [&'static str] =
-            &["logStatusError", "logStatusWarning", "logCalls", "logAll"];
-        const DEFAULT_TOLERANCE: f64 = 1e-6;
-        const CAN_INTERPOLATE_INPUTS: bool = false;
-        const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = 0;
-        const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = false;
-        fn lookup(_: BaseType, _: u32) -> Option<&'static VarInfo> {
-            None
-        }
-        fn get_real(&self, _: u32) -> Option<f64> {
-            None
-        }
-        fn set_real(&mut self, _: u32, _: f64) -> bool {
-            false
-        }
-        fn get_integer(&self, _: u32) -> Option<i32> {
-            None
-        }
-        fn set_integer(&mut self, _: u32, _: i32) -> bool {
-            false
-        }
-        fn encode(&self, _: &mut Encoder) {}
-        fn decode(_: &mut Decoder) -> Result<Self, DecodeError> {
-            Ok(NoVariables)
-        }
+    /// A variable table without variables, for the models of these tests.
+    macro_rules! empty_table {
+        ($name:ident, $id:literal, $guid:literal) => {
+            #[derive(Clone, Copy, Default, Debug)]
+            struct $name;
+            impl VariableStore for $name {
+                const VARIABLES: &'static [VarInfo] = &[];
+                const INPUTS: &'static [u32] = &[];
+                const OUTPUTS: &'static [u32] = &[];
+                const MODEL_IDENTIFIER: &'static str = $id;
+                const GUID: &'static str = $guid;
+                const LOG_CATEGORIES: &'static [&'static str] =
+                    &["logStatusError", "logStatusWarning", "logCalls", "logAll"];
+                const DEFAULT_TOLERANCE: f64 = 1e-6;
+                const CAN_INTERPOLATE_INPUTS: bool = false;
+                const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = 0;
+                const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = false;
+                fn lookup(_: BaseType, _: u32) -> Option<&'static VarInfo> {
+                    None
+                }
+                fn get_real(&self, _: u32) -> Option<f64> {
+                    None
+                }
+                fn set_real(&mut self, _: u32, _: f64) -> bool {
+                    false
+                }
+                fn get_integer(&self, _: u32) -> Option<i32> {
+                    None
+                }
+                fn set_integer(&mut self, _: u32, _: i32) -> bool {
+                    false
+                }
+                fn encode(&self, _: &mut Encoder) {}
+                fn decode(_: &mut Decoder) -> Result<Self, DecodeError> {
+                    Ok($name)
+                }
+            }
+        };
     }
+
+    empty_table!(NoVariables, "Panicking", "{panicking}");
 
     /// A model whose step panics, to prove the guard at the C boundary.
     #[derive(Clone)]
@@ -1377,12 +1385,6 @@ mod tests {
         }
         fn initialize(&mut self, _: &Run) {}
         fn update_outputs(&mut self, _: &Run) {}
-        fn derivative(&self, _: &Run, _: u32, _: By) -> Result<f64, String> {
-            Err("none".into())
-        }
-        fn step_log(&self, _: &mut dyn std::fmt::Write) -> std::fmt::Result {
-            Ok(())
-        }
         fn do_step(&mut self, _: &Run, _: f64) -> Result<(), StepFailure> {
             panic!("deliberate panic in do_step")
         }
@@ -1392,41 +1394,9 @@ mod tests {
         }
     }
 
-    /// A second model with another GUID whose values count themselves, so that a test
-    /// sees every clone (an FMU state holds one) freed.
-    #[derive(Clone, Copy, Default, Debug)]
-    struct OtherVariables;
-    impl VariableStore for OtherVariables {
-        const VARIABLES: &'static [VarInfo] = &[];
-        const INPUTS: &'static [u32] = &[];
-        const MODEL_IDENTIFIER: &'static str = "Counted";
-        const GUID: &'static str = "{counted}";
-        const LOG_CATEGORIES: &'static [&'static str] =
-            &["logStatusError", "logStatusWarning", "logCalls", "logAll"];
-        const DEFAULT_TOLERANCE: f64 = 1e-6;
-        const CAN_INTERPOLATE_INPUTS: bool = false;
-        const MAX_OUTPUT_DERIVATIVE_ORDER: u32 = 0;
-        const PROVIDES_DIRECTIONAL_DERIVATIVE: bool = false;
-        fn lookup(_: BaseType, _: u32) -> Option<&'static VarInfo> {
-            None
-        }
-        fn get_real(&self, _: u32) -> Option<f64> {
-            None
-        }
-        fn set_real(&mut self, _: u32, _: f64) -> bool {
-            false
-        }
-        fn get_integer(&self, _: u32) -> Option<i32> {
-            None
-        }
-        fn set_integer(&mut self, _: u32, _: i32) -> bool {
-            false
-        }
-        fn encode(&self, _: &mut Encoder) {}
-        fn decode(_: &mut Decoder) -> Result<Self, DecodeError> {
-            Ok(OtherVariables)
-        }
-    }
+    // A second model with another GUID whose values count themselves, so that a test
+    // sees every clone (an FMU state holds one) freed.
+    empty_table!(OtherVariables, "Counted", "{counted}");
 
     static LIVE: std::sync::atomic::AtomicIsize = std::sync::atomic::AtomicIsize::new(0);
 
@@ -1458,12 +1428,6 @@ mod tests {
         }
         fn initialize(&mut self, _: &Run) {}
         fn update_outputs(&mut self, _: &Run) {}
-        fn derivative(&self, _: &Run, _: u32, _: By) -> Result<f64, String> {
-            Err("none".into())
-        }
-        fn step_log(&self, _: &mut dyn std::fmt::Write) -> std::fmt::Result {
-            Ok(())
-        }
         fn do_step(&mut self, _: &Run, _: f64) -> Result<(), StepFailure> {
             Ok(())
         }
@@ -1606,6 +1570,7 @@ mod tests {
     impl VariableStore for Reciprocal {
         const VARIABLES: &'static [VarInfo] = &RECIPROCAL;
         const INPUTS: &'static [u32] = &[];
+        const OUTPUTS: &'static [u32] = &[];
         const MODEL_IDENTIFIER: &'static str = "Reciprocal";
         const GUID: &'static str = "{reciprocal}";
         const LOG_CATEGORIES: &'static [&'static str] =
@@ -1671,12 +1636,6 @@ mod tests {
             self.0.q = 1.0 / self.0.p;
         }
         fn update_outputs(&mut self, _: &Run) {}
-        fn derivative(&self, _: &Run, _: u32, _: By) -> Result<f64, String> {
-            Err("none".into())
-        }
-        fn step_log(&self, _: &mut dyn std::fmt::Write) -> std::fmt::Result {
-            Ok(())
-        }
         fn do_step(&mut self, _: &Run, _: f64) -> Result<(), StepFailure> {
             Ok(())
         }
