@@ -1,7 +1,7 @@
 //! The exact solver: the nonlinear equations (1)–(2) with the pure-rolling force
 //! eliminated (`docs/physics.md` §2), integrated by the Taylor method
-//! ([`super::taylor`], `docs/physics.md` §13); [`Dop853Oracle`] integrates the same
-//! equations by DOP853, the independent check of the tests.
+//! ([`super::taylor`], `docs/physics.md` §13). The tests integrate the same equations
+//! by DOP853 (`Dop853Oracle`), the independent check.
 //!
 //! State y = (x1, v1, x, ẋ) with x = x2 − x1: x is millimetres while x1 and x2 grow to
 //! kilometres, and integrating x directly keeps its error independent of |x1|.
@@ -12,7 +12,7 @@ use super::params::{Derived, Initial, Params, Torque};
 use super::series::{sign, LEN};
 use super::solver::Solve;
 use super::taylor::{Taylor, TaylorSystem, Work};
-use dop853::{Dop853, IntegrationError, OdeSystem, Tolerance};
+use dop853::{IntegrationError, Tolerance};
 
 /// Scale of the relative displacement for error control [m]: the GPE response is of
 /// order millimetres for every plausible parameter set.
@@ -76,12 +76,6 @@ impl Equations<'_> {
         };
         let (a1, a2) = accelerations(self.p, self.d, torque, y);
         [y[1], a1, y[3], a2 - a1]
-    }
-}
-
-impl OdeSystem<4> for Equations<'_> {
-    fn rhs(&self, t: f64, y: &[f64; 4], dy: &mut [f64; 4]) {
-        *dy = self.rhs_of(t, y);
     }
 }
 
@@ -240,45 +234,6 @@ impl ExactSolver {
     }
 }
 
-/// The exact equations integrated by DOP853 instead: the tests' independent check of
-/// the Taylor integrator (a different method on the same right-hand side).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Dop853Oracle {
-    /// (x1, v1, x, ẋ).
-    pub y: [f64; 4],
-    /// Integrator memory.
-    pub integrator: Dop853,
-}
-
-impl Dop853Oracle {
-    /// At the initial state, as [`ExactSolver::new`].
-    pub fn new(p: &Params, init: &Initial) -> Self {
-        Dop853Oracle {
-            y: ExactSolver::new(p, init).y,
-            integrator: Dop853::default(),
-        }
-    }
-
-    /// Advances from `t` to `t_end` (see [`Solve::advance`]).
-    pub fn advance(
-        &mut self,
-        p: &Params,
-        d: &Derived,
-        torque: impl Into<Torque>,
-        rtol: f64,
-        t: &mut f64,
-        t_end: f64,
-    ) -> Result<(), IntegrationError> {
-        let eq = Equations {
-            p,
-            d,
-            torque: torque.into(),
-        };
-        self.integrator
-            .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
-    }
-}
-
 impl Solve for ExactSolver {
     fn advance(
         &mut self,
@@ -350,6 +305,52 @@ impl Solve for ExactSolver {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use dop853::{Dop853, OdeSystem};
+
+    impl OdeSystem<4> for Equations<'_> {
+        fn rhs(&self, t: f64, y: &[f64; 4], dy: &mut [f64; 4]) {
+            *dy = self.rhs_of(t, y);
+        }
+    }
+
+    /// The exact equations integrated by DOP853 instead: the tests' independent check of
+    /// the Taylor integrator (a different method on the same right-hand side).
+    #[derive(Clone, Copy, Debug, Default, PartialEq)]
+    struct Dop853Oracle {
+        /// (x1, v1, x, ẋ).
+        y: [f64; 4],
+        /// Integrator memory.
+        integrator: Dop853,
+    }
+
+    impl Dop853Oracle {
+        /// At the initial state, as [`ExactSolver::new`].
+        fn new(p: &Params, init: &Initial) -> Self {
+            Dop853Oracle {
+                y: ExactSolver::new(p, init).y,
+                integrator: Dop853::default(),
+            }
+        }
+
+        /// Advances from `t` to `t_end` (see [`Solve::advance`]).
+        fn advance(
+            &mut self,
+            p: &Params,
+            d: &Derived,
+            torque: impl Into<Torque>,
+            rtol: f64,
+            t: &mut f64,
+            t_end: f64,
+        ) -> Result<(), IntegrationError> {
+            let eq = Equations {
+                p,
+                d,
+                torque: torque.into(),
+            };
+            self.integrator
+                .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
+        }
+    }
 
     #[test]
     fn right_hand_side_by_hand() {
