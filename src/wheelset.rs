@@ -139,6 +139,19 @@ fn output_field(o: &AllOutputs, vr: u32) -> Option<f64> {
 
 impl WheelsetBogie {
     /// The torque from now on: its value and the rate the importer gave for this step.
+    /// [`Model::do_step`] past its common case (the solver's kept step answering the
+    /// point): out of line, so that the common case stays a few comparisons.
+    #[inline(never)]
+    fn step(&mut self, run: &Run, torque: Torque, t_end: f64) -> Result<(), StepFailure> {
+        let mut t = run.time;
+        self.solver
+            .advance(&self.p, &self.d, torque, run.rtol, &mut t, t_end)
+            .map_err(|e| StepFailure {
+                time: t,
+                message: e.to_string(),
+            })
+    }
+
     fn torque(&self, run: &Run) -> Torque {
         Torque {
             value: self.v.M,
@@ -221,15 +234,13 @@ impl Model for WheelsetBogie {
         })
     }
 
+    #[inline]
     fn do_step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure> {
-        let mut t = run.time;
         let torque = self.torque(run);
-        self.solver
-            .advance(&self.p, &self.d, torque, run.rtol, &mut t, t_end)
-            .map_err(|e| StepFailure {
-                time: t,
-                message: e.to_string(),
-            })
+        if self.solver.answer(torque, run.rtol, run.time, t_end) {
+            return Ok(());
+        }
+        self.step(run, torque, t_end)
     }
 
     fn derivative(&self, run: &Run, vr: u32, by: By) -> Result<f64, String> {

@@ -437,19 +437,31 @@ impl Solve for ExactSolver {
         t_end: f64,
     ) -> Result<(), IntegrationError> {
         let torque = torque.into();
-        // A held torque (and the tolerance) keys the pending Taylor step: while they
-        // stay, its polynomial answers the next communication points.
-        let inputs = torque.held_key(rtol);
-        // The common case of a run: the torque held, the companion waiting on it and
-        // the pending step answering this point. Nothing to compute.
-        let waiting_on_this =
-            matches!(self.fundamental_since, Some([_, m]) if m.to_bits() == torque.value.to_bits());
-        if waiting_on_this && self.integrator.answering(inputs, *t, t_end).is_some() {
-            (self.lazy, self.time) = (true, t_end);
+        if self.answer(torque, rtol, *t, t_end) {
             *t = t_end;
             return Ok(());
         }
-        self.step_to(p, d, torque, inputs, rtol, t, t_end)
+        // A held torque (and the tolerance) keys the pending Taylor step: while they
+        // stay, its polynomial answers the next communication points.
+        self.step_to(p, d, torque, torque.held_key(rtol), rtol, t, t_end)
+    }
+
+    /// The common case of a run: the torque held, the companion waiting on it and the
+    /// pending step answering this point. Nothing to compute.
+    #[inline]
+    fn answer(&mut self, torque: Torque, rtol: f64, t: f64, t_end: f64) -> bool {
+        let waiting_on_this =
+            matches!(self.fundamental_since, Some([_, m]) if m.to_bits() == torque.value.to_bits());
+        if waiting_on_this
+            && self
+                .integrator
+                .answering(torque.held_key(rtol), t, t_end)
+                .is_some()
+        {
+            (self.lazy, self.time) = (true, t_end);
+            return true;
+        }
+        false
     }
 
     fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> Outputs {

@@ -303,17 +303,12 @@ impl Solve for PerturbationSolver {
         t_end: f64,
     ) -> Result<(), IntegrationError> {
         let torque = torque.into();
+        if self.answer(torque, rtol, *t, t_end) {
+            *t = t_end;
+            return Ok(());
+        }
         let key = torque.held_key(rtol);
         let same = dop853::same_key(key, self.key);
-        if same {
-            if let Some(ds) = &self.dense {
-                if *t >= ds.t0 && t_end <= ds.t0 + ds.h {
-                    // The kept step answers the point: nothing to compute until read.
-                    (self.lazy, self.time, *t) = (true, t_end, t_end);
-                    return Ok(());
-                }
-            }
-        }
         self.y = self.state();
         self.lazy = false;
         self.key = key;
@@ -333,6 +328,22 @@ impl Solve for PerturbationSolver {
         };
         self.time = *t;
         r
+    }
+
+    /// The kept dense step answers the point under the same held torque: nothing to
+    /// compute until an output is read.
+    #[inline]
+    fn answer(&mut self, torque: Torque, rtol: f64, t: f64, t_end: f64) -> bool {
+        if !dop853::same_key(torque.held_key(rtol), self.key) {
+            return false;
+        }
+        match &self.dense {
+            Some(ds) if t >= ds.t0 && t_end <= ds.t0 + ds.h => {
+                (self.lazy, self.time) = (true, t_end);
+                true
+            }
+            _ => false,
+        }
     }
 
     fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> Outputs {

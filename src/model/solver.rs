@@ -148,6 +148,15 @@ pub trait Solve {
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError>;
+    /// Whether the step from `t` to `t_end` under `torque` (held or ramped) and `rtol`
+    /// needs no computation (the solver's kept step answers `t_end`, and the state is
+    /// now lazily there), as [`Solve::advance`] would find: the common case of a run,
+    /// tested apart so that it stays a few comparisons. By default, never.
+    #[inline]
+    fn answer(&mut self, torque: Torque, rtol: f64, t: f64, t_end: f64) -> bool {
+        let _ = (torque, rtol, t, t_end);
+        false
+    }
     /// The motion outputs at the current state, for the torque at this instant (which
     /// only F follows directly: the other outputs are functions of the solver's state,
     /// the steady state's holding the torque of the step that ended here).
@@ -281,6 +290,12 @@ impl Solver {
     ) -> Result<(), IntegrationError> {
         let torque = torque.into();
         each!(self, s => s.advance(p, d, torque, rtol, t, t_end))
+    }
+
+    /// See [`Solve::answer`].
+    #[inline]
+    pub fn answer(&mut self, torque: Torque, rtol: f64, t: f64, t_end: f64) -> bool {
+        each!(self, s => s.answer(torque, rtol, t, t_end))
     }
 
     /// Every output at the current state, for the torque value (and rate) `torque` at
