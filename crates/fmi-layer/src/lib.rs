@@ -57,6 +57,9 @@ pub struct Run {
     pub time: f64,
     inputs: &'static [u32],
     rates: [f64; MAX_INPUTS],
+    /// Whether some rate is nonzero (always `rates` ≠ 0, so that a step with none set
+    /// skips holding the inputs with one test).
+    ramping: bool,
 }
 
 impl Run {
@@ -311,16 +314,27 @@ pub struct FmuState<M: Model> {
     model: M,
 }
 
+#[inline]
 fn check_finite(function: &str, name: &str, v: f64) -> CallResult {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(error(format!(
-            "{function}: {name} = {} is not allowed: it must be a finite number",
-            Short(v)
-        )))
+        Err(not_finite_value(function, name, v))
     }
 }
+
+#[cold]
+#[inline(never)]
+fn not_finite_value(function: &str, name: &str, v: f64) -> CallError {
+    error(format!(
+        "{function}: {name} = {} is not allowed: it must be a finite number",
+        Short(v)
+    ))
+}
+
+/// How many values fmi2SetReal sets in place (keeping the old ones on the stack to
+/// undo a refusal) when all are inputs during a run; more go through a copy.
+const SET_IN_PLACE: usize = 8;
 
 /// The error for a value reference no variable of `base_type` has (out of line: the
 /// hot paths only test).
@@ -416,6 +430,7 @@ impl<M: Model> Instance<M> {
             time: 0.0,
             inputs: Desc::<M>::INPUTS,
             rates: [0.0; MAX_INPUTS],
+            ramping: false,
         }
     }
 
@@ -639,28 +654,59 @@ impl<M: Model> Instance<M> {
     /// fmi2ExitInitializationMode may give one) is refused, never returned with fmi2OK.
     /// A state derivative is no stored value: computed when read (see `me.rs`), once
     /// per call however many are read.
+    #[inline]
     pub fn get_real(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult {
-        const F: &str = "fmi2GetReal";
-        let mut dx = None;
-        if self.initialized() {
-            // The hot path of a run: one lookup per value, outputs computed now.
-            for (out, &vr) in values.iter_mut().zip(vrs) {
-                let info = Self::lookup(BaseType::Real, vr, F)?;
-                *out = if info.causality == vars::Causality::Output {
+        if !self.initialized() {
+            return self.get_real_before_run(vrs, values);
+        }
+        // The hot path of a run: outputs, each computed now; anything else (a
+        // parameter, an input, a state derivative, an unknown reference) from the
+        // first such value on out of line.
+        for (i, (out, &vr)) in values.iter_mut().zip(vrs).enumerate() {
+            match M::Variables::lookup(BaseType::Real, vr) {
+                Some(info) if info.causality == vars::Causality::Output => {
                     let x = self.model.output(&self.run, vr);
                     if !x.is_finite() {
                         // Behind the model's own checks: never served with fmi2OK.
-                        return Err(not_finite_output(F, info, x, self.run.time));
+                        return Err(not_finite_output("fmi2GetReal", info, x, self.run.time));
                     }
-                    x
-                } else if let Some(i) = info.derivative_of {
-                    self.state_derivative(F, &mut dx, i)?
-                } else {
-                    self.model.variables().get_real(vr).unwrap_or(f64::NAN)
-                };
+                    *out = x;
+                }
+                _ => return self.get_real_in_run(&vrs[i..], &mut values[i..]),
             }
-            return Ok(());
         }
+        Ok(())
+    }
+
+    /// [`Instance::get_real`] after initialization, for values that are not all
+    /// outputs.
+    #[inline(never)]
+    fn get_real_in_run(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult {
+        const F: &str = "fmi2GetReal";
+        let mut dx = None;
+        for (out, &vr) in values.iter_mut().zip(vrs) {
+            let info = Self::lookup(BaseType::Real, vr, F)?;
+            *out = if info.causality == vars::Causality::Output {
+                let x = self.model.output(&self.run, vr);
+                if !x.is_finite() {
+                    return Err(not_finite_output(F, info, x, self.run.time));
+                }
+                x
+            } else if let Some(i) = info.derivative_of {
+                self.state_derivative(F, &mut dx, i)?
+            } else {
+                self.model.variables().get_real(vr).unwrap_or(f64::NAN)
+            };
+        }
+        Ok(())
+    }
+
+    /// [`Instance::get_real`] before fmi2ExitInitializationMode: values recomputed
+    /// from the parameters when they changed.
+    #[inline(never)]
+    fn get_real_before_run(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult {
+        const F: &str = "fmi2GetReal";
+        let mut dx = None;
         for &vr in vrs {
             Self::lookup(BaseType::Real, vr, F)?;
         }
@@ -697,7 +743,20 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    #[inline]
     fn check_settable(&self, info: &VarInfo, function: &str) -> CallResult {
+        // An input outside initialization: the hot path of a coupled run.
+        if info.causality == vars::Causality::Input
+            && !matches!(self.state, State::Instantiated | State::InitializationMode)
+        {
+            return Ok(());
+        }
+        self.check_settable_in_full(info, function)
+    }
+
+    /// [`Instance::check_settable`] past its common case.
+    #[inline(never)]
+    fn check_settable_in_full(&self, info: &VarInfo, function: &str) -> CallResult {
         if self.state == State::ContinuousTimeMode && info.causality != vars::Causality::Input {
             return Err(error(format!(
                 "{function}: cannot set {} in state ContinuousTimeMode: only inputs change there",
@@ -718,7 +777,6 @@ impl<M: Model> Instance<M> {
     /// model's relations) before any is applied, so a refused call changes nothing.
     pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> CallResult {
         const F: &str = "fmi2SetReal";
-        let mut candidate = *self.model.variables();
         let mut only_inputs = true;
         for (&vr, &value) in vrs.iter().zip(values) {
             let info = Self::lookup(BaseType::Real, vr, F)?;
@@ -726,17 +784,38 @@ impl<M: Model> Instance<M> {
             check_finite(F, info.name, value)?;
             info.check_range(value)
                 .map_err(|m| error(format!("{F}: {m}")))?;
-            candidate.set_real(vr, value);
             only_inputs &= info.causality == vars::Causality::Input;
         }
-        // Inputs set during the run (the hot path of a coupled run): nothing else can
-        // have changed since the last full check.
+        if only_inputs && self.initialized() && vrs.len() <= SET_IN_PLACE {
+            // Inputs set during the run (the hot path of a coupled run): nothing else
+            // can have changed since the last full check, so only the model's input
+            // checks remain; applied in place and undone if they refuse.
+            let mut old = [0.0; SET_IN_PLACE];
+            let v = self.model.variables_mut();
+            for ((&vr, &value), o) in vrs.iter().zip(values).zip(&mut old) {
+                *o = v.get_real(vr).unwrap_or(f64::NAN);
+                v.set_real(vr, value);
+            }
+            if let Err(m) = M::validate_inputs(self.model.variables()) {
+                let v = self.model.variables_mut();
+                // In reverse: a reference given twice gets its first old value back.
+                for (&vr, &o) in vrs.iter().zip(&old).rev() {
+                    v.set_real(vr, o);
+                }
+                return Err(error(format!("{F}: {m}")));
+            }
+            return Ok(());
+        }
+        let mut candidate = *self.model.variables();
+        for (&vr, &value) in vrs.iter().zip(values) {
+            candidate.set_real(vr, value);
+        }
         let checked = if only_inputs && self.initialized() {
             M::validate_inputs(&candidate)
         } else {
             M::validate(&candidate)
         };
-        checked.map_err(|m| error(format!("fmi2SetReal: {m}")))?;
+        checked.map_err(|m| error(format!("{F}: {m}")))?;
         *self.model.variables_mut() = candidate;
         self.stale = true;
         Ok(())
@@ -803,6 +882,7 @@ impl<M: Model> Instance<M> {
             }
         }
         self.run.rates = rates;
+        self.run.ramping = rates.iter().any(|&r| r != 0.0);
         self.stale = true;
         Ok(())
     }
@@ -966,7 +1046,18 @@ impl<M: Model> Instance<M> {
 
     /// After a step that ended at `end`: each real input stands at its value there and
     /// holds it, its rate zero, until the importer sets it or its derivative again.
+    #[inline]
     fn hold_inputs(&mut self, end: f64) {
+        if self.run.ramping {
+            self.hold_ramps(end);
+        }
+    }
+
+    /// [`Instance::hold_inputs`] when some input ramps.
+    #[cold]
+    #[inline(never)]
+    fn hold_ramps(&mut self, end: f64) {
+        self.run.ramping = false;
         let t0 = self.run.time;
         let v = self.model.variables_mut();
         for (&vr, rate) in self.run.inputs.iter().zip(&mut self.run.rates) {
@@ -1155,6 +1246,7 @@ impl<M: Model> FmuState<M> {
                 ));
             }
         }
+        run.ramping = run.rates.iter().any(|&r| r != 0.0);
         let initialized = !matches!(state, State::Instantiated | State::InitializationMode);
         let mut model = M::decode(&mut d, initialized)?;
         d.finish()?;

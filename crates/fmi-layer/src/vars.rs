@@ -104,7 +104,24 @@ impl VarInfo {
 
     /// Checks a value against the declared range (for an Enumeration: its items);
     /// `Err` says what is allowed.
+    #[inline]
     pub fn check_range(&self, value: f64) -> Result<(), String> {
+        // The common case in two comparisons (false for a NaN bound: none is one).
+        let in_range = self.items.is_empty()
+            && !self.min.is_some_and(|m| value < m)
+            && !self.max.is_some_and(|m| value > m);
+        if in_range {
+            Ok(())
+        } else {
+            self.range_error(value)
+        }
+    }
+
+    /// [`VarInfo::check_range`] past the common case: an Enumeration, or a value out
+    /// of range (then the message).
+    #[cold]
+    #[inline(never)]
+    fn range_error(&self, value: f64) -> Result<(), String> {
         if !self.items.is_empty() {
             if self.items.iter().any(|&(_, v)| f64::from(v) == value) {
                 return Ok(());
