@@ -75,49 +75,71 @@ pub unsafe fn call<M: Model>(
     let result = catch_unwind(AssertUnwindSafe(|| {
         // One test of interface and state together; the message says which failed.
         if !allowed.admits(inst.interface(), inst.state()) {
-            let message = if !allowed.serves(inst.interface()) {
-                format!(
-                    "{function} is not part of the {} interface this instance was instantiated for",
-                    inst.interface().name()
-                )
-            } else {
-                format!(
-                    "{function} may not be called in state {}",
-                    inst.state().name()
-                )
-            };
-            let e = CallError {
-                status: Status::Error,
-                message,
-            };
-            report(inst, &e);
-            return fmi2Status_fmi2Error;
+            return refuse(inst, function, allowed);
         }
         match body(inst) {
             Ok(()) => fmi2Status_fmi2OK,
-            Err(e) => {
-                report(inst, &e);
-                status_code(e.status)
-            }
+            Err(e) => failed(inst, &e),
         }
     }));
     match result {
         Ok(s) => s,
-        Err(p) => {
-            // SAFETY: the closure's borrow has ended; the memory is still ours.
-            let inst = unsafe { &mut *raw };
-            inst.set_fatal();
-            inst.logger.log(
-                fmi2Status_fmi2Fatal,
-                logger::ERROR,
-                format_args!("{function}: internal error (panic): {}", panic_text(&*p)),
-            );
-            fmi2Status_fmi2Fatal
-        }
+        // SAFETY: the closure's borrow has ended; the memory is still ours.
+        Err(p) => panicked(unsafe { &mut *raw }, function, p),
     }
 }
 
-/// Logs a call with its arguments under logCalls (formats only when the category is on).
+/// A call that failed: its message logged, its status returned (out of line).
+#[cold]
+#[inline(never)]
+fn failed<M: Model>(inst: &Instance<M>, e: &CallError) -> fmi2Status {
+    report(inst, e);
+    status_code(e.status)
+}
+
+/// A call the instance's interface or state does not admit: fmi2Error, and the
+/// message says which (out of line: the hot paths only test the mask).
+#[cold]
+#[inline(never)]
+fn refuse<M: Model>(inst: &Instance<M>, function: &str, allowed: Mask) -> fmi2Status {
+    let message = if !allowed.serves(inst.interface()) {
+        format!(
+            "{function} is not part of the {} interface this instance was instantiated for",
+            inst.interface().name()
+        )
+    } else {
+        format!(
+            "{function} may not be called in state {}",
+            inst.state().name()
+        )
+    };
+    report(
+        inst,
+        &CallError {
+            status: Status::Error,
+            message,
+        },
+    );
+    fmi2Status_fmi2Error
+}
+
+/// A panic caught at the boundary: the instance is fatal from now on.
+#[cold]
+#[inline(never)]
+fn panicked<M: Model>(
+    inst: &mut Instance<M>,
+    function: &str,
+    p: Box<dyn std::any::Any + Send>,
+) -> fmi2Status {
+    inst.set_fatal();
+    inst.logger.log(
+        fmi2Status_fmi2Fatal,
+        logger::ERROR,
+        format_args!("{function}: internal error (panic): {}", panic_text(&*p)),
+    );
+    fmi2Status_fmi2Fatal
+}
+
 macro_rules! trace {
     ($inst:expr, $($arg:tt)*) => {
         if $inst.logger.calls_on() {

@@ -984,7 +984,36 @@ impl<M: Model> Instance<M> {
     /// fmi2DoStep. The communication point may differ from the internal time by a
     /// rounding error (importers compute t0 + k·H, add H, or count nanoseconds); the step
     /// then ends at `current + h`, so the FMU's clock follows the master's.
+    #[inline]
     pub fn do_step(&mut self, current: f64, h: f64) -> CallResult {
+        // The common step of a run, tested in a few comparisons (each false for NaN):
+        // a valid step size, at the FMU's time, nothing to refresh, no input ramping,
+        // no solver log, and the model's own common case (see [`Model::do_step`]).
+        let t_end = current + h;
+        let slack = 1e-9 * (1.0 + self.run.time.abs());
+        if h > 0.0
+            && h <= f64::MAX
+            && (current - self.run.time).abs() <= slack
+            && t_end > self.run.time
+            && !self.stale
+            && !self.run.ramping
+            && !self.logger.solver_on()
+        {
+            match self.model.do_step(&self.run, t_end) {
+                Ok(()) => {
+                    self.run.time = t_end;
+                    self.last_successful_time = t_end;
+                    return Ok(());
+                }
+                Err(f) => return self.step_failed(current, t_end, f),
+            }
+        }
+        self.do_step_in_full(current, h)
+    }
+
+    /// [`Instance::do_step`] past its common case: every check with its message.
+    #[inline(never)]
+    fn do_step_in_full(&mut self, current: f64, h: f64) -> CallResult {
         // Two comparisons, false for NaN: h in (0, f64::MAX].
         if !(h > 0.0 && h <= f64::MAX) {
             return Err(error(format!(
@@ -1006,24 +1035,11 @@ impl<M: Model> Instance<M> {
         self.refresh("fmi2DoStep")?;
         let t_end = current + h;
         if t_end > self.run.time {
-            let result = self.model.do_step(&self.run, t_end);
-            let end = result.as_ref().map_or_else(|f| f.time, |()| t_end);
-            self.hold_inputs(end);
-            self.run.time = end;
-            self.last_successful_time = end;
-            if let Err(f) = result {
-                self.state = State::StepFailed;
-                return Err(CallError {
-                    status: Status::Discard,
-                    message: format!(
-                        "fmi2DoStep: the step from {} to {} failed at t = {}: {}",
-                        Short(current),
-                        Short(t_end),
-                        Short(f.time),
-                        f.message
-                    ),
-                });
+            if let Err(f) = self.model.do_step(&self.run, t_end) {
+                return self.step_failed(current, t_end, f);
             }
+            self.hold_inputs(t_end);
+            self.run.time = t_end;
             // No output is computed here: each is computed, and checked to be finite,
             // when it is read (fmi2GetReal), so a step costs what its physics costs.
         }
@@ -1042,6 +1058,26 @@ impl<M: Model> Instance<M> {
             );
         }
         Ok(())
+    }
+
+    /// A step that failed at `f.time` (where the model stands, its inputs held there):
+    /// the instance is in StepFailed, and fmi2Discard says where and why.
+    #[cold]
+    #[inline(never)]
+    fn step_failed(&mut self, current: f64, t_end: f64, f: StepFailure) -> CallResult {
+        self.hold_inputs(f.time);
+        (self.run.time, self.last_successful_time) = (f.time, f.time);
+        self.state = State::StepFailed;
+        Err(CallError {
+            status: Status::Discard,
+            message: format!(
+                "fmi2DoStep: the step from {} to {} failed at t = {}: {}",
+                Short(current),
+                Short(t_end),
+                Short(f.time),
+                f.message
+            ),
+        })
     }
 
     /// After a step that ended at `end`: each real input stands at its value there and
