@@ -226,7 +226,8 @@ impl Model for WheelsetBogie {
         self.update_outputs(run);
     }
 
-    #[inline]
+    // One function per read, holding the whole formula of the common outputs.
+    #[inline(never)]
     fn output(&self, run: &Run, vr: u32) -> f64 {
         // The layer asks only for the generated OUTPUTS, each of which is a quantity.
         quantity(vr).map_or(f64::NAN, |q| {

@@ -66,7 +66,7 @@ pub fn output_at<S: Scalar>(p: &Params, d: &Derived, torque: S, y: &[S; 4], m: M
 /// Output `m` from the state's components `y(i)`, reading only those its formula
 /// needs: only the contact force needs the accelerations (and the cosine of the wheel
 /// angle), so an output read alone costs only its own formula.
-#[inline]
+#[inline(always)]
 pub fn output_of<S: Scalar>(
     p: &Params,
     d: &Derived,
@@ -323,6 +323,7 @@ impl ExactSolver {
     }
 
     /// Component `i` of the state now (bit for bit that of [`ExactSolver::state`]).
+    #[inline(always)]
     fn component(&self, i: usize) -> f64 {
         match self.lazy() {
             Some((pd, tau)) => pd.component_at(i, tau),
@@ -468,7 +469,7 @@ impl Solve for ExactSolver {
         outputs_at(p, d, torque.into().value, &self.state())
     }
 
-    #[inline]
+    #[inline(always)]
     fn output(&self, p: &Params, d: &Derived, torque: Torque, m: Motion) -> f64 {
         output_of(p, d, torque.value, |i| self.component(i), m)
     }

@@ -317,6 +317,17 @@ impl Solver {
     /// what the FMU serves when an output is read.
     #[inline]
     pub fn output(&self, p: &Params, d: &Derived, torque: Torque, q: Quantity) -> f64 {
+        // The common read of a run, a motion output of the exact solver, in a few
+        // instructions; every other out of line.
+        match (self, q) {
+            (Solver::Exact(s), Quantity::Motion(m)) => s.output(p, d, torque, m),
+            _ => self.any_output(p, d, torque, q),
+        }
+    }
+
+    /// [`Solver::output`] for any solver and output.
+    #[inline(never)]
+    fn any_output(&self, p: &Params, d: &Derived, torque: Torque, q: Quantity) -> f64 {
         let v_fund = || each!(self, s => s.fundamental_speed(p, d));
         match q {
             Quantity::Motion(m) => each!(self, s => s.output(p, d, torque, m)),

@@ -167,9 +167,36 @@ fn resolvable(t: f64) -> f64 {
 }
 
 /// Σ_k c_k h^k over orders 0 ..= `order`, by Horner's rule.
+#[inline(always)]
 pub fn horner(c: &[f64; LEN], order: usize, h: f64) -> f64 {
-    let mut acc = c[order];
-    for k in (0..order).rev() {
+    // The orders of the usual tolerances (1e-6 ..= 1e-12) unrolled in full: an output
+    // read is little more than its multiply-adds. The same operations in the same
+    // order as the loop: the same bits.
+    match order {
+        8 => horner_of::<8>(c, h),
+        9 => horner_of::<9>(c, h),
+        10 => horner_of::<10>(c, h),
+        11 => horner_of::<11>(c, h),
+        12 => horner_of::<12>(c, h),
+        13 => horner_of::<13>(c, h),
+        14 => horner_of::<14>(c, h),
+        _ => {
+            let mut acc = c[order];
+            for k in (0..order).rev() {
+                acc = acc * h + c[k];
+            }
+            acc
+        }
+    }
+}
+
+/// [`horner`] of order `P`, unrolled.
+#[inline(always)]
+fn horner_of<const P: usize>(c: &[f64; LEN], h: f64) -> f64 {
+    let mut acc = c[P];
+    let mut k = P;
+    while k > 0 {
+        k -= 1;
         acc = acc * h + c[k];
     }
     acc
