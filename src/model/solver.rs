@@ -631,4 +631,66 @@ mod tests {
         }
         assert!(read(&[9]).unwrap_err().contains("solver state code 9"));
     }
+
+    /// Every output read alone ([`Solver::output`], what the FMU serves) is bit for bit
+    /// its value among all outputs ([`Solver::outputs`]), for every solver, the exact
+    /// solver's creep variant included, at a point a pending step answers (lazy state)
+    /// and at one it landed on, under a held and a ramped torque.
+    #[test]
+    fn an_output_read_alone_is_its_value_among_all() {
+        use crate::model::creep::ContactQuantity::*;
+        use Motion::*;
+        let quantities = [X, XDot, F, X1, V1, X2, V2, WheelSpeed]
+            .map(Quantity::Motion)
+            .into_iter()
+            .chain([Quantity::VFund, Quantity::XAmplitude, Quantity::FAmplitude])
+            .chain([Creepage, SlipVelocity, AdhesionUtilization].map(Quantity::Contact));
+        let quantities: Vec<Quantity> = quantities.collect();
+        let init = Initial {
+            v0: 5.0,
+            x0: 1e-4,
+            xdot0: 0.0,
+            phi0: 0.2,
+        };
+        let creep = Params {
+            contact: crate::model::contact::Contact::Creep,
+            ..Params::default()
+        };
+        for p in [Params::default(), creep] {
+            let d = p.derived();
+            for kind in SolverKind::ALL {
+                if kind.check(&p).is_err() {
+                    continue;
+                }
+                let mut s = Solver::new(kind, &p, &init, 1500.0);
+                let mut t = 0.0;
+                for (t_end, torque) in [
+                    (0.5, Torque::constant(1500.0)),
+                    (0.501, Torque::constant(1500.0)),
+                    (0.502, Torque::constant(1500.0)),
+                    (
+                        0.6,
+                        Torque {
+                            value: 1500.0,
+                            rate: 40.0,
+                            t0: 0.502,
+                        },
+                    ),
+                ] {
+                    s.advance(&p, &d, torque, 1e-8, &mut t, t_end).unwrap();
+                    let now = Torque { t0: t, ..torque };
+                    let all = s.outputs(&p, &d, now);
+                    for &q in &quantities {
+                        let (alone, among) = (s.output(&p, &d, now, q), all.get(q));
+                        assert_eq!(
+                            alone.to_bits(),
+                            among.to_bits(),
+                            "{kind:?}, {:?}, t = {t}: {q:?} alone {alone}, among all {among}",
+                            p.contact
+                        );
+                    }
+                }
+            }
+        }
+    }
 }

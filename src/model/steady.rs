@@ -23,7 +23,7 @@
 //! (`docs/physics.md` §8.7).
 
 use super::dual::{Dual, Scalar};
-use super::exact::{contact_force, Outputs};
+use super::exact::{contact_force, Motion, Outputs};
 use super::fundamental::{acceleration, jerk, FundamentalMotion};
 use super::params::{Derived, Initial, Params, Torque};
 use super::solver::Solve;
@@ -169,6 +169,22 @@ pub fn evaluate<S: Scalar>(
     }
 }
 
+/// The relative displacement x of [`evaluate`] alone, by the same operations (the same
+/// bits): the mean offset and the harmonic of (17), without the centre of mass, the
+/// speeds and the contact force, whose sines and cosines cost most of a full
+/// evaluation.
+pub fn relative_displacement(p: &Params, d: &Derived, held: f64, v: f64, s: f64) -> f64 {
+    let mu1 = p.m1 / d.total_mass;
+    let a = acceleration(p, d, held, v);
+    let xbar = mean_offset(p, d, a, v);
+    let theta = (s + xbar * mu1) / p.r;
+    let amp = x_amplitude(p, d, v);
+    let phi = phase(p, d, v);
+    // Scalar's (libm's, the same on every platform), not std's inherent method.
+    let (_, cos_psi) = Scalar::sin_cos(theta - phi);
+    xbar + amp * cos_psi
+}
+
 /// The steady-state solver: the fundamental motion (closed-form steps, or DOP853 where
 /// there is none), with (17) and the relations of `docs/physics.md` §8 evaluated on it.
 /// Plain `Copy` data. Only the centre of mass is taken from the initial state; the
@@ -232,6 +248,17 @@ impl Solve for SteadySolver {
             v,
             s,
         )
+    }
+
+    /// x alone by [`relative_displacement`]; the others from [`evaluate`].
+    fn output(&self, p: &Params, d: &Derived, torque: Torque, m: Motion) -> f64 {
+        match m {
+            Motion::X => {
+                let [v, s] = self.motion.y;
+                relative_displacement(p, d, self.torque, v, s)
+            }
+            _ => self.outputs(p, d, torque).get(m),
+        }
     }
 
     /// The time derivatives of the outputs along the motion of the held torque
