@@ -397,32 +397,31 @@ fn lookup(d: &Description) -> String {
 "
         );
     }
-    // Index + 1 of the variable with each value reference; 0 for none.
+    // The variable of each value reference, per base type (None: no variable).
     let table = |vars: &[(u32, usize)]| -> String {
         let len = vars
             .iter()
             .map(|&(vr, _)| vr as usize + 1)
             .max()
             .unwrap_or(0);
-        let mut t = vec![0usize; len];
+        let mut t = vec!["None".to_string(); len];
         for &(vr, i) in vars {
-            t[vr as usize] = i + 1;
+            t[vr as usize] = format!("Some(&VARIABLES[{i}])");
         }
-        let items: Vec<String> = t.iter().map(usize::to_string).collect();
-        format!("[{}]", items.join(", "))
+        format!("[{}]", t.join(", "))
     };
     format!(
-        "    fn lookup(base_type: BaseType, vr: u32) -> Option<&'static VarInfo> {{
-        // Index + 1 into VARIABLES by value reference, per base type (0: none).
-        const REAL: &[u16] = &{};
-        const INTEGER: &[u16] = &{};
+        "    #[inline]
+    fn lookup(base_type: BaseType, vr: u32) -> Option<&'static VarInfo> {{
+        // The variable by value reference, per base type: one bounds test and a load.
+        static REAL: &[Option<&VarInfo>] = &{};
+        static INTEGER: &[Option<&VarInfo>] = &{};
         let table = match base_type {{
             BaseType::Real => REAL,
             BaseType::Integer => INTEGER,
             _ => return None,
         }};
-        let i = *table.get(vr as usize)?;
-        VARIABLES.get(usize::from(i).checked_sub(1)?)
+        *table.get(vr as usize)?
     }}
 ",
         table(&reals),

@@ -547,8 +547,8 @@ fn generated_items() {
         "    pub mode: i32,",
         "        mode: 2,",
         "        q: 0.0_f64,",
-        // The lookup by table: index + 1 by value reference.
-        "const INTEGER: &[u16] = &[0, 0, 0, 3];",
+        // The lookup by table: the variable by value reference.
+        "static INTEGER: &[Option<&VarInfo>] = &[None, None, None, Some(&VARIABLES[2])];",
         "            4 => Some(self.q),",
         "            3 => self.mode = value,",
         "        e.i32(self.mode);",
@@ -572,7 +572,7 @@ fn value_references_too_large_for_a_table_get_a_match() {
     );
     let code = generate(&Description::parse(&text).unwrap());
     assert!(code.contains("(BaseType::Integer, 5000) => 2,"), "{code}");
-    assert!(!code.contains("const INTEGER"), "{code}");
+    assert!(!code.contains("static INTEGER"), "{code}");
 }
 
 #[test]
