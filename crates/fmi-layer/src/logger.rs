@@ -32,6 +32,10 @@ pub struct Logger {
     all_bit: u64,
     calls_bit: u64,
     solver_bit: u64,
+    /// [`Logger::calls_on`] and [`Logger::solver_on`], kept with `enabled`: one byte
+    /// each to test on the hot paths.
+    calls: bool,
+    solver: bool,
 }
 
 impl Logger {
@@ -60,6 +64,8 @@ impl Logger {
             all_bit: bit(ALL),
             calls_bit: bit(CALLS),
             solver_bit: bit(SOLVER),
+            calls: false,
+            solver: false,
         };
         if logging_on {
             l.enabled = u64::MAX;
@@ -70,7 +76,14 @@ impl Logger {
                 }
             }
         }
+        l.update_flags();
         l
+    }
+
+    /// Recomputes the hot-path flags from `enabled`.
+    fn update_flags(&mut self) {
+        let on = |bit: u64| self.callback.is_some() && self.enabled & (bit | self.all_bit) != 0;
+        (self.calls, self.solver) = (on(self.calls_bit), on(self.solver_bit));
     }
 
     fn index(&self, name: &str) -> Option<usize> {
@@ -117,19 +130,20 @@ impl Logger {
         } else {
             self.enabled &= !mask;
         }
+        self.update_flags();
         Ok(())
     }
 
     /// Whether the call trace (logCalls) is on: one test on the hot path of every call.
     #[inline]
     pub fn calls_on(&self) -> bool {
-        self.callback.is_some() && self.enabled & (self.calls_bit | self.all_bit) != 0
+        self.calls
     }
 
     /// Whether solver statistics (logSolver) are on: one test after every step.
     #[inline]
     pub fn solver_on(&self) -> bool {
-        self.callback.is_some() && self.enabled & (self.solver_bit | self.all_bit) != 0
+        self.solver
     }
 
     /// Sends a message if its category is on.
