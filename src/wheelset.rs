@@ -231,7 +231,7 @@ impl Model for WheelsetBogie {
     fn output(&self, run: &Run, vr: u32) -> f64 {
         // The layer asks only for the generated OUTPUTS, each of which is a quantity.
         quantity(vr).map_or(f64::NAN, |q| {
-            self.solver.output(&self.p, &self.d, self.torque(run), q)
+            self.solver.output(&self.p, &self.d, || self.torque(run), q)
         })
     }
 

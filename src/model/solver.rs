@@ -72,8 +72,11 @@ impl SolverKind {
 
 /// The state of the chosen solver: plain `Copy` data (the exact solver's pending
 /// Taylor step makes its variant the largest; boxing it would allocate in a step).
+/// An explicit tag (`repr(u8)`): matching on the variant, as every step and output
+/// read does, is one byte compared, not a niche decoded.
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(u8)]
 pub enum Solver {
     /// See [`SolverKind::Exact`].
     Exact(ExactSolver),
@@ -246,7 +249,7 @@ impl Solver {
         match self {
             Solver::Creep(s) => s.contact_outputs(p, d, torque),
             s => ContactOutputs {
-                adhesion_utilization: s.output(p, d, torque, Quantity::Motion(Motion::F))
+                adhesion_utilization: s.output(p, d, || torque, Quantity::Motion(Motion::F))
                     / p.law.limit(0.0),
                 ..Default::default()
             },
@@ -316,12 +319,14 @@ impl Solver {
     /// Output `q` now, computed alone (bit for bit its value in [`Solver::outputs`]):
     /// what the FMU serves when an output is read.
     #[inline]
-    pub fn output(&self, p: &Params, d: &Derived, torque: Torque, q: Quantity) -> f64 {
+    ///
+    /// The torque comes from `torque`, called only by the formulas that read it.
+    pub fn output(&self, p: &Params, d: &Derived, torque: impl Fn() -> Torque, q: Quantity) -> f64 {
         // The common read of a run, a motion output of the exact solver, in a few
         // instructions; every other out of line.
         match (self, q) {
-            (Solver::Exact(s), Quantity::Motion(m)) => s.output(p, d, torque, m),
-            _ => self.any_output(p, d, torque, q),
+            (Solver::Exact(s), Quantity::Motion(m)) => s.output(p, d, torque(), m),
+            _ => self.any_output(p, d, torque(), q),
         }
     }
 
@@ -681,7 +686,7 @@ mod tests {
                     let now = Torque { t0: t, ..torque };
                     let all = s.outputs(&p, &d, now);
                     for &q in &quantities {
-                        let (alone, among) = (s.output(&p, &d, now, q), all.get(q));
+                        let (alone, among) = (s.output(&p, &d, || now, q), all.get(q));
                         assert_eq!(
                             alone.to_bits(),
                             among.to_bits(),

@@ -77,6 +77,7 @@ impl<const N: usize> Pending<N> {
     };
 
     /// Component `i` at `t0 + tau` (bit for bit that of [`Pending::at`]).
+    #[inline(always)]
     pub fn component_at(&self, i: usize, tau: f64) -> f64 {
         horner(&self.c[i], self.order.min(LEN - 1), tau)
     }
