@@ -9,9 +9,9 @@
 use super::dual::{Dual, Scalar};
 use super::fundamental::{propagate, propagates_over_any_span, FundamentalMotion};
 use super::params::{Derived, Initial, Params, Torque};
-use super::series::{sign, LEN};
+use super::series::{sign, LEN, RECIP};
 use super::solver::Solve;
-use super::taylor::{Pending, Taylor, TaylorSystem, Work};
+use super::taylor::{Pair, Pending, Taylor, TaylorSystem, Work};
 use dop853::{IntegrationError, Tolerance};
 
 /// Scale of the relative displacement for error control [m]: the GPE response is of
@@ -145,52 +145,69 @@ impl TaylorSystem<4> for Equations<'_> {
     }
 
     /// The recurrences of [`accelerations`], order k from orders 0 ..= k, keeping the
-    /// series of v1², v2², j·u_j of the wheel angle u = x2/R, sin u, cos u and v2 in
-    /// `work`: O(k) per order, the five sums in one loop, instead of re-evaluating the
-    /// right-hand side on series (the generic default, against which
-    /// `hand_written_jet_equals_the_generic_one` checks this).
+    /// series of v1 and v2, j·u_j of the wheel angle u = x2/R and v2², cos u (twice)
+    /// and sin u in `work` as pairs: O(k) per order, the five sums in one loop of three
+    /// packed products, instead of re-evaluating the right-hand side on series (the
+    /// generic default, against which `hand_written_jet_equals_the_generic_one` checks
+    /// this).
     #[inline(always)]
     fn rhs_coefficient(&self, t: f64, y: &[[f64; LEN]; 4], k: usize, work: &mut Work) -> [f64; 4] {
         let (p, d) = (self.p, self.d);
         // Every index below is at most k < LEN.
         let k = k.min(LEN - 1);
         let [x1, v1, x, xd] = y;
-        let [sq1, sq2, ju, sn, cs, v2] = work;
-        v2[k] = v1[k] + xd[k];
+        // (v1, v2), (j·u_j, v2²), (cos u, cos u), (sin u, 0): each sum below
+        // pairs a j-series with an (k−j)-series lane by lane.
+        let [vv, js, cc, sn] = &mut work.0;
+        let v2k = v1[k] + xd[k];
         // j·u_j for the angle u = x2/R: the factor both sin/cos sums take.
-        ju[k] = k as f64 * (x1[k] + x[k]) / p.r;
-        let ecc = if k == 0 {
-            (sq1[0], sq2[0]) = (v1[0] * v1[0], v2[0] * v2[0]);
-            (sn[0], cs[0]) = libm::sincos((x1[0] + x[0]) / p.r);
-            sq2[0] * cs[0]
+        let juk = k as f64 * (x1[k] + x[k]) / p.r;
+        vv[k] = Pair::new(v1[k], v2k);
+        let (sq1, ecc) = if k == 0 {
+            let sq2 = v2k * v2k;
+            let (s, c) = libm::sincos((x1[0] + x[0]) / p.r);
+            (js[0], cc[0], sn[0]) = (Pair::new(juk, sq2), Pair::new(c, c), Pair::new(s, 0.0));
+            (v1[0] * v1[0], sq2 * c)
         } else {
-            // The five sums of order k in one pass over their inner terms j = 1 .. k−1:
-            // a² = Σ_j a_j a_{k−j} for v1 and v2, k sin_k = Σ j u_j cos_{k−j},
-            // k cos_k = −Σ j u_j sin_{k−j}, and (v2² cos)_k = Σ (v2²)_j cos_{k−j}.
-            let (mut s1, mut s2, mut ds, mut dc, mut e) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            // The five sums of order k in one pass over their inner terms j = 1 .. k−1,
+            // each lane in the order of j: a² = Σ_j a_j a_{k−j} for v1 and v2,
+            // k sin_k = Σ j u_j cos_{k−j}, (v2² cos)_k = Σ (v2²)_j cos_{k−j} and
+            // k cos_k = −Σ j u_j sin_{k−j}.
+            let (mut sq, mut se, mut dc) = (Pair::default(), Pair::default(), 0.0);
             for j in 1..k {
                 let i = k - j;
-                s1 += v1[j] * v1[i];
-                s2 += v2[j] * v2[i];
-                ds += ju[j] * cs[i];
-                dc += ju[j] * sn[i];
-                e += sq2[j] * cs[i];
+                sq = sq.mul_add(vv[j], vv[i]);
+                se = se.mul_add(js[j], cc[i]);
+                dc += js[j].get()[0] * sn[i].get()[0];
             }
             // The end terms: j = 0 and j = k (j u_j vanishes at j = 0).
-            sq1[k] = s1 + 2.0 * v1[0] * v1[k];
-            sq2[k] = s2 + 2.0 * v2[0] * v2[k];
-            let inv = 1.0 / k as f64;
-            sn[k] = (ds + ju[k] * cs[0]) * inv;
-            cs[k] = -(dc + ju[k] * sn[0]) * inv;
-            e + sq2[0] * cs[k] + sq2[k] * cs[0]
+            let ([v10, v20], [_, sq20], [cs0, _]) = (vv[0].get(), js[0].get(), cc[0].get());
+            let ([s1, s2], [ds, e]) = (sq.get(), se.get());
+            let sq1 = s1 + 2.0 * v10 * v1[k];
+            let sq2 = s2 + 2.0 * v20 * v2k;
+            let inv = RECIP[k];
+            let snk = (ds + juk * cs0) * inv;
+            let csk = -(dc + juk * sn[0].get()[0]) * inv;
+            (js[k], cc[k], sn[k]) = (
+                Pair::new(juk, sq2),
+                Pair::new(csk, csk),
+                Pair::new(snk, 0.0),
+            );
+            (sq1, e + sq20 * csk + sq2 * cs0)
         };
         let torque = match k {
             0 => self.torque.at(t),
             1 => self.torque.rate,
             _ => 0.0,
         };
+        // The sign of v1's series: of v1 itself but where v1 = 0.
+        let sign_v1 = match v1[0] {
+            v if v > 0.0 => 1.0,
+            v if v < 0.0 => -1.0,
+            _ => sign(&v1[..=k]),
+        };
         let coupling = x[k] * p.s + xd[k] * p.k;
-        let a1 = (coupling - sq1[k] * sign(&v1[..=k]) * p.c) / p.m1;
+        let a1 = (coupling - sq1 * sign_v1 * p.c) / p.m1;
         let eccentric = ecc * (p.m2 * p.e / (p.r * p.r));
         let a2 = (-coupling + eccentric + torque / p.r) / d.m2_eff;
         [v1[k], a1, xd[k], a2 - a1]
@@ -659,15 +676,10 @@ mod tests {
                 c[0] = v;
                 c
             });
-            let mut work = [[0.0; LEN]; crate::model::taylor::WORK];
+            let mut work = Work::default();
             for k in 0..16 {
                 let a = eq.rhs_coefficient(t, &ys, k, &mut work);
-                let b = generic.rhs_coefficient(
-                    t,
-                    &ys,
-                    k,
-                    &mut [[0.0; LEN]; crate::model::taylor::WORK],
-                );
+                let b = generic.rhs_coefficient(t, &ys, k, &mut Work::default());
                 for i in 0..4 {
                     let tol = 1e-13 * b[i].abs().max(1e-300) + 1e-300;
                     assert!(

@@ -18,6 +18,18 @@ pub const MAX_ORDER: usize = 24;
 /// Coefficients held: orders 0 ..= [`MAX_ORDER`].
 pub const LEN: usize = MAX_ORDER + 1;
 
+/// 1/k for k = 0 ..= [`MAX_ORDER`] (1/0 = +∞), the same bits as the division: the
+/// recurrences' factors by a load instead of a division each.
+pub const RECIP: [f64; LEN] = {
+    let mut r = [f64::INFINITY; LEN];
+    let mut k = 1;
+    while k < LEN {
+        r[k] = 1.0 / k as f64;
+        k += 1;
+    }
+    r
+};
+
 /// A truncated power series: coefficients `c[0..n]` are known, the rest are zero.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Series {

@@ -13,20 +13,93 @@ use dop853::{same_key, IntegrationError, Stats, MAX_STEPS_PER_CALL};
 use real_display::Short;
 
 use super::dual::Scalar;
-use super::series::{sign, Series, LEN, MAX_ORDER};
+use super::series::{sign, Series, LEN, MAX_ORDER, RECIP};
+
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::{__m128d, _mm_add_pd, _mm_mul_pd, _mm_set_pd, _mm_storeu_pd};
+
+/// Two numbers side by side, for a jet to run two sums in one packed instruction: on
+/// x86-64 an SSE2 register (the baseline of the architecture: the same instructions,
+/// hence the same bits, on every x86-64 target; the compiler's own vectorizer pairs the
+/// wrong terms), elsewhere two `f64`. Each lane is IEEE arithmetic of its own, so a sum
+/// kept in one lane has the bits of the same sum written in scalars.
+#[derive(Clone, Copy)]
+pub struct Pair(
+    #[cfg(target_arch = "x86_64")] __m128d,
+    #[cfg(not(target_arch = "x86_64"))] [f64; 2],
+);
+
+impl Pair {
+    /// (lo, hi).
+    #[inline(always)]
+    pub fn new(lo: f64, hi: f64) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: SSE2 is part of x86-64 itself (every x86-64 CPU has it), which is all
+        // the intrinsic requires.
+        return Pair(unsafe { _mm_set_pd(hi, lo) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return Pair([lo, hi]);
+    }
+
+    /// [lo, hi].
+    #[inline(always)]
+    pub fn get(self) -> [f64; 2] {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let mut out = [0.0; 2];
+            // SAFETY: SSE2 as above; `out` is two writable f64, what the unaligned
+            // store writes.
+            unsafe { _mm_storeu_pd(out.as_mut_ptr(), self.0) };
+            out
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        return self.0;
+    }
+
+    /// self + a·b lane by lane (a product, then a sum: no fused multiply-add).
+    #[inline(always)]
+    pub fn mul_add(self, a: Pair, b: Pair) -> Pair {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: SSE2 as in `new`.
+        return Pair(unsafe { _mm_add_pd(self.0, _mm_mul_pd(a.0, b.0)) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return Pair([self.0[0] + a.0[0] * b.0[0], self.0[1] + a.0[1] * b.0[1]]);
+    }
+}
+
+impl Default for Pair {
+    fn default() -> Self {
+        Pair::new(0.0, 0.0)
+    }
+}
+
+impl PartialEq for Pair {
+    fn eq(&self, o: &Self) -> bool {
+        self.get() == o.get()
+    }
+}
+
+impl fmt::Debug for Pair {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.get().fmt(f)
+    }
+}
 
 /// Intermediate series a hand-written jet keeps from one order to the next within a
-/// step ([`TaylorSystem::rhs_coefficient`]); zero at the start of each step.
-pub type Work = [[f64; LEN]; WORK];
-/// How many intermediate series [`Work`] holds.
-pub const WORK: usize = 6;
+/// step ([`TaylorSystem::rhs_coefficient`]): [`WORK`] series of [`Pair`]s (two series
+/// interleaved). Not cleared between steps: a jet writes each order before it reads it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Work(pub [[Pair; LEN]; WORK]);
+/// How many series of pairs [`Work`] holds.
+pub const WORK: usize = 4;
 
 /// A system y' = f(t, y) whose right-hand side is written once for every [`Scalar`].
 pub trait TaylorSystem<const N: usize> {
     /// f(t, y).
     fn rhs<S: Scalar>(&self, t: S, y: &[S; N]) -> [S; N];
     /// The coefficient of order k of f(t + τ, y(t + τ)), given the coefficients of y of
-    /// orders 0 ..= k (`y[i][j]` of order j; the higher ones are zero), called for
+    /// orders 0 ..= k (`y[i][j]` of order j; the higher ones are left from an earlier step and must not
+    /// be read), called for
     /// k = 0, 1, 2, … in turn within a step. By default [`TaylorSystem::rhs`] on
     /// [`Series`]: the right-hand side stays written once, but each order re-evaluates
     /// the lower ones (O(p³) per step). A system may give the same coefficients by its
@@ -34,7 +107,8 @@ pub trait TaylorSystem<const N: usize> {
     /// tested against this default.
     fn rhs_coefficient(&self, t: f64, y: &[[f64; LEN]; N], k: usize, work: &mut Work) -> [f64; N] {
         let _ = work;
-        let ys = y.map(|c| Series { c, n: k + 1 });
+        // Only orders 0 ..= k are this step's (a reused storage holds older ones above).
+        let ys = y.map(|c| Series::from_coefficients(&c, k + 1));
         let f = self.rhs(Series::linear(t, 1.0), &ys);
         let mut out = [0.0; N];
         for (o, s) in out.iter_mut().zip(&f) {
@@ -55,9 +129,10 @@ pub type Scales<const N: usize> = dop853::Tolerance<N>;
 
 /// A step taken whose polynomial still answers later points: the Taylor coefficients
 /// at its start `t0` (orders 0 ..= `order`) and its length `h`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug)]
 pub struct Pending<const N: usize> {
-    /// Coefficients of each component.
+    /// Coefficients of each component (above `order`: left from an earlier step, whose
+    /// storage this one reuses; not part of the step).
     pub c: [[f64; LEN]; N],
     /// The polynomial's order.
     pub order: usize,
@@ -65,6 +140,18 @@ pub struct Pending<const N: usize> {
     pub t0: f64,
     /// The step's length.
     pub h: f64,
+}
+
+/// Equal steps: the same order, start, length and coefficients up to the order (what
+/// [`Taylor::to_words`] keeps).
+impl<const N: usize> PartialEq for Pending<N> {
+    fn eq(&self, o: &Self) -> bool {
+        let n = self.order.min(LEN - 1) + 1;
+        self.order == o.order
+            && self.t0 == o.t0
+            && self.h == o.h
+            && self.c.iter().zip(&o.c).all(|(a, b)| a[..n] == b[..n])
+    }
 }
 
 impl<const N: usize> Pending<N> {
@@ -116,6 +203,40 @@ pub struct Taylor<const N: usize> {
     pub inputs: Option<[f64; 2]>,
     /// The pending step, taken with those inputs.
     pub pending: Option<Pending<N>>,
+    /// Where a step is built that is not kept, and the jet's intermediate series.
+    scratch: Scratch<N>,
+}
+
+/// Storage reused from step to step so that no step clears two kilobytes: not part of
+/// the integrator's state (every step writes what it reads of it first), so equal to
+/// any other and left out of [`Taylor::to_words`].
+#[derive(Clone, Copy)]
+struct Scratch<const N: usize> {
+    /// A restart's step (evaluated at its end and dropped).
+    jet: Pending<N>,
+    /// The hand-written jet's intermediate series.
+    work: Work,
+}
+
+impl<const N: usize> Default for Scratch<N> {
+    fn default() -> Self {
+        Scratch {
+            jet: Pending::ZERO,
+            work: Work::default(),
+        }
+    }
+}
+
+impl<const N: usize> PartialEq for Scratch<N> {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl<const N: usize> fmt::Debug for Scratch<N> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("Scratch")
+    }
 }
 
 /// The Jorba–Zou order for relative tolerance `rtol`: p = ⌈−ln(rtol)/2 + 1⌉, so that
@@ -263,6 +384,7 @@ impl<const N: usize> Taylor<N> {
             stats,
             inputs,
             pending,
+            scratch: Scratch::default(),
         })
     }
 
@@ -318,6 +440,8 @@ impl<const N: usize> Taylor<N> {
         let mut known = None;
         let mut steps = 0u64;
         loop {
+            // A pending step is used up here or answers: either way not kept as it is
+            // (its storage takes the next step, or it is dropped on a return below).
             if let Some(pd) = &self.pending {
                 let end = pd.t0 + pd.h;
                 if *t >= pd.t0 && *t <= end {
@@ -332,53 +456,79 @@ impl<const N: usize> Taylor<N> {
                     *t = end;
                 }
                 // Run out (or not this point's: a state that was not ours).
-                self.pending = None;
             }
             if *t >= t_end {
+                self.pending = None;
                 return Ok(());
             }
             if steps >= MAX_STEPS_PER_CALL {
+                self.pending = None;
                 return Err(IntegrationError::TooManySteps { t: *t });
             }
             if rtol < f64::EPSILON {
                 // The bounds on the last terms are below the rounding of the sum itself:
                 // only a step of zero length meets them (DOP853's step underflows too).
+                self.pending = None;
                 return Err(IntegrationError::StepSizeUnderflow { t: *t, h: 0.0 });
             }
             let left = t_end - *t;
             let b = *known.get_or_insert_with(bounds);
-            // The jet is built where it is kept (a step is a kilobyte: no copies).
             let Taylor {
                 h: last_h,
                 order: last_order,
                 stats,
                 pending,
+                scratch,
                 ..
             } = self;
-            let step = pending.insert(Pending::ZERO);
-            let shorten = (!reuse).then_some(left);
-            if let Err(e) = Self::step(
-                last_h, last_order, stats, sys, *t, y, b, scales, shorten, step,
-            ) {
-                self.pending = None;
-                return Err(e);
-            }
-            steps += 1;
             if reuse {
-                if step.h < left && step.h < resolvable(*t) {
-                    let h = step.h;
+                // The jet is built where it is kept (a step is a kilobyte: no copies),
+                // over the used-up step's coefficients.
+                let step = pending.get_or_insert_with(|| Pending::ZERO);
+                let r = Self::step(
+                    last_h,
+                    last_order,
+                    stats,
+                    sys,
+                    *t,
+                    y,
+                    b,
+                    scales,
+                    None,
+                    step,
+                    &mut scratch.work,
+                );
+                steps += 1;
+                let h = step.h;
+                if let Err(e) = r {
+                    self.pending = None;
+                    return Err(e);
+                }
+                if h < left && h < resolvable(*t) {
                     self.pending = None;
                     return Err(IntegrationError::StepSizeUnderflow { t: *t, h });
                 }
                 continue;
             }
-            // A restart's step lands on t_end and is not kept.
-            let Some(step) = self.pending.as_ref() else {
-                return Err(IntegrationError::NonFinite { t: *t });
-            };
+            // A restart's step lands on t_end and is not kept: it is built in the
+            // scratch storage.
+            let step = &mut scratch.jet;
+            Self::step(
+                last_h,
+                last_order,
+                stats,
+                sys,
+                *t,
+                y,
+                b,
+                scales,
+                Some(left),
+                step,
+                &mut scratch.work,
+            )?;
+            steps += 1;
             let h = step.h.min(left);
             let y_new = step.at(h);
-            self.pending = None;
             if h < left && h < resolvable(*t) {
                 return Err(IntegrationError::StepSizeUnderflow { t: *t, h });
             }
@@ -409,6 +559,7 @@ impl<const N: usize> Taylor<N> {
         scales: &Scales<N>,
         shorten: Option<f64>,
         pd: &mut Pending<N>,
+        work: &mut Work,
     ) -> Result<(), IntegrationError> {
         let (p, bound_prev, bound_last, ln_safety) = bounds;
         let mut inv_w = [0.0; N];
@@ -428,34 +579,12 @@ impl<const N: usize> Taylor<N> {
         for (c, &v) in pd.c.iter_mut().zip(y) {
             c[0] = v;
         }
-        let mut work = [[0.0; LEN]; WORK];
-        let mut order = p;
-        let left = shorten.unwrap_or(0.0);
-        let mut left_pow = left;
-        for k in 0..p {
-            let f = sys.rhs_coefficient(t, &pd.c, k, &mut work);
-            stats.rhs_evals += 1;
-            let inv = 1.0 / (k + 1) as f64;
-            for (c, fi) in pd.c.iter_mut().zip(f) {
-                c[k + 1] = fi * inv;
-            }
-            let q = k + 1;
-            let prev_pow = left_pow;
-            left_pow *= left;
-            if shorten.is_some()
-                && q >= 2
-                && q < p
-                && norm(&pd.c, q - 1) * prev_pow <= bound_prev
-                && norm(&pd.c, q) * left_pow <= bound_last
-            {
-                order = q;
-                break;
-            }
-        }
-        let mut h = left;
-        if order == p {
-            // ln ρ = min over the last two orders k of −ln(m_k)/k (m_k = 0 gives +∞),
-            // and h = ρ·safety: two logarithms and one exponential a step.
+        let mut next = |pd: &mut Pending<N>, k: usize| next_order(sys, t, &mut pd.c, k, work);
+        // The Jorba–Zou step of a jet of order p: ln ρ = min over the last two orders
+        // k of −ln(m_k)/k (m_k = 0 gives +∞), and h = ρ·safety: two logarithms and one
+        // exponential a step. NaN (a non-finite coefficient) or zero fails; +∞ (every
+        // coefficient zero: the solution is constant) is `None`.
+        let jorba_zou = |pd: &Pending<N>| {
             let ln_radius = |k: usize| -libm::log(norm(&pd.c, k)) / k as f64;
             let (a, b) = (ln_radius(p - 1), ln_radius(p));
             let h_jz = if a.is_nan() || b.is_nan() {
@@ -464,21 +593,45 @@ impl<const N: usize> Taylor<N> {
                 libm::exp(a.min(b) + ln_safety)
             };
             if h_jz.is_nan() || h_jz <= 0.0 {
-                // NaN (a non-finite coefficient) or zero.
-                return Err(IntegrationError::NonFinite { t });
-            }
-            if !h_jz.is_finite() {
-                // Every coefficient zero: the solution is constant; one step to the end.
-                h = if shorten.is_some() { left } else { f64::MAX };
+                Err(IntegrationError::NonFinite { t })
             } else {
-                *last_h = h_jz;
-                h = if shorten.is_some() {
-                    h_jz.min(left)
-                } else {
-                    h_jz
-                };
+                Ok(h_jz.is_finite().then_some(h_jz))
+            }
+        };
+        let mut order = p;
+        match shorten {
+            // A full step: no test between the orders.
+            None => (0..p).for_each(|k| next(pd, k)),
+            Some(left) => {
+                let mut left_pow = left;
+                for k in 0..p {
+                    next(pd, k);
+                    let q = k + 1;
+                    let prev_pow = left_pow;
+                    left_pow *= left;
+                    if q >= 2
+                        && q < p
+                        && norm(&pd.c, q - 1) * prev_pow <= bound_prev
+                        && norm(&pd.c, q) * left_pow <= bound_last
+                    {
+                        order = q;
+                        break;
+                    }
+                }
             }
         }
+        // One series evaluation per order.
+        stats.rhs_evals += order as u64;
+        let left = shorten.unwrap_or(f64::MAX);
+        let mut h = if order < p {
+            left
+        } else if let Some(h_jz) = jorba_zou(pd)? {
+            *last_h = h_jz;
+            h_jz.min(left)
+        } else {
+            // One step to the end.
+            left
+        };
         let mut shortened = order < p || h < *last_h;
         if let Some(i) = sys.sign_read() {
             let sign = sign(&pd.c[i][..=order]);
@@ -505,6 +658,23 @@ impl<const N: usize> Taylor<N> {
         stats.steps += 1;
         (pd.order, pd.h) = (order, h);
         Ok(())
+    }
+}
+
+/// The coefficients of order k + 1 of the jet `c` (orders 0 ..= k known): the system's
+/// coefficient of order k of f over k + 1. Inlined into both loops of a step (the jet is
+/// most of a step's work).
+#[inline(always)]
+fn next_order<const N: usize, Sys: TaylorSystem<N>>(
+    sys: &Sys,
+    t: f64,
+    c: &mut [[f64; LEN]; N],
+    k: usize,
+    work: &mut Work,
+) {
+    let f = sys.rhs_coefficient(t, c, k, work);
+    for (ci, fi) in c.iter_mut().zip(f) {
+        ci[k + 1] = fi * RECIP[k + 1];
     }
 }
 
