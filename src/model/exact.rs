@@ -421,9 +421,13 @@ impl ExactSolver {
             *t = t_end;
             return Ok(());
         }
-        self.y = self.state();
-        self.lazy = false;
-        let r = self.integrator.integrate(
+        // The state now, unless the integrator goes on from the end of its pending
+        // step (and evaluates that itself); the state at the end is left to the
+        // pending step where that answers it.
+        if self.lazy && !self.integrator.runs_out(inputs, *t, t_end) {
+            self.y = self.state();
+        }
+        let r = self.integrator.integrate_lazily(
             &eq,
             t,
             &mut self.y,
@@ -432,6 +436,7 @@ impl ExactSolver {
             &tolerance(p, d, rtol),
             inputs,
         );
+        self.lazy = matches!(r, Ok(true));
         if r.is_err() && !waits {
             self.fundamental = saved;
             let mut tf = t0;
@@ -439,7 +444,7 @@ impl ExactSolver {
             let _ = self.fundamental.advance(p, d, torque, rtol, &mut tf, *t);
         }
         self.time = *t;
-        r
+        r.map(|_| ())
     }
 }
 

@@ -395,6 +395,16 @@ impl<const N: usize> Taylor<N> {
         (same_key(inputs, self.inputs) && t >= pd.t0 && t_end <= pd.t0 + pd.h).then_some(pd)
     }
 
+    /// Whether a call with these inputs from `t` to `t_end` goes on from the end of the
+    /// pending step (which it contains `t` in and ends before `t_end`): the call then
+    /// starts from that end, evaluated from the pending step, and does not read `y`.
+    pub fn runs_out(&self, inputs: Option<[f64; 2]>, t: f64, t_end: f64) -> bool {
+        self.pending.as_ref().is_some_and(|pd| {
+            let end = pd.t0 + pd.h;
+            same_key(inputs, self.inputs) && t >= pd.t0 && t <= end && t_end > end
+        })
+    }
+
     /// Integrates from `*t` to `t_end` (exactly), relative tolerance `rtol` on the
     /// scales `scales` (its `rtol` field is not read). On failure `y` and `t` are those
     /// of the last accepted step.
@@ -418,6 +428,43 @@ impl<const N: usize> Taylor<N> {
         scales: &Scales<N>,
         inputs: Option<[f64; 2]>,
     ) -> Result<(), IntegrationError> {
+        self.run(sys, t, y, t_end, rtol, scales, inputs, false)
+            .map(|_| ())
+    }
+
+    /// [`Taylor::integrate`], but a call that ends inside the pending step (every call
+    /// whose key is the last call's) leaves `y` as it was at that step's start and
+    /// returns `true`: the state at `t_end` is then the pending step's polynomial there,
+    /// for the caller to evaluate when it is read.
+    #[allow(clippy::too_many_arguments)]
+    pub fn integrate_lazily<Sys: TaylorSystem<N>>(
+        &mut self,
+        sys: &Sys,
+        t: &mut f64,
+        y: &mut [f64; N],
+        t_end: f64,
+        rtol: f64,
+        scales: &Scales<N>,
+        inputs: Option<[f64; 2]>,
+    ) -> Result<bool, IntegrationError> {
+        self.run(sys, t, y, t_end, rtol, scales, inputs, true)
+    }
+
+    /// [`Taylor::integrate`] (`lazy`: [`Taylor::integrate_lazily`]); `Ok(true)` when the
+    /// state at the end is left to the pending step.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn run<Sys: TaylorSystem<N>>(
+        &mut self,
+        sys: &Sys,
+        t: &mut f64,
+        y: &mut [f64; N],
+        t_end: f64,
+        rtol: f64,
+        scales: &Scales<N>,
+        inputs: Option<[f64; 2]>,
+        lazy: bool,
+    ) -> Result<bool, IntegrationError> {
         let reuse = same_key(inputs, self.inputs);
         self.inputs = inputs;
         if !reuse {
@@ -447,10 +494,14 @@ impl<const N: usize> Taylor<N> {
                 if *t >= pd.t0 && *t <= end {
                     if t_end <= end {
                         if t_end > *t {
+                            if lazy {
+                                *t = t_end;
+                                return Ok(true);
+                            }
                             *y = pd.at(t_end - pd.t0);
                             *t = t_end;
                         }
-                        return Ok(());
+                        return Ok(false);
                     }
                     *y = pd.at(pd.h);
                     *t = end;
@@ -459,7 +510,7 @@ impl<const N: usize> Taylor<N> {
             }
             if *t >= t_end {
                 self.pending = None;
-                return Ok(());
+                return Ok(false);
             }
             if steps >= MAX_STEPS_PER_CALL {
                 self.pending = None;
