@@ -242,11 +242,11 @@ impl<const N: usize> fmt::Debug for Scratch<N> {
 /// The Jorba–Zou order for relative tolerance `rtol`: p = ⌈−ln(rtol)/2 + 1⌉, so that
 /// e^{−2(p−1)} ≤ rtol, within 2 ..= [`MAX_ORDER`].
 pub fn order_for(rtol: f64) -> usize {
-    // The smallest p with e^{−2(p−1)} ≤ rtol (by a table: no logarithm per restart);
-    // NaN or 0 compare false throughout and get the highest order.
-    (2..=MAX_ORDER)
-        .find(|&p| E_MINUS_2K[p - 1] <= rtol)
-        .unwrap_or(MAX_ORDER)
+    // The smallest p with e^{−2(p−1)} ≤ rtol, by a binary search of the decreasing
+    // table (no logarithm, and a few comparisons where a scan took twenty a step); NaN
+    // or 0 compare false throughout and get the highest order.
+    let above = E_MINUS_2K[1..MAX_ORDER].partition_point(|&e| !(e <= rtol));
+    (above + 2).min(MAX_ORDER)
 }
 
 /// e^{−2k} for k = 0 ..= [`MAX_ORDER`] (correctly rounded).
