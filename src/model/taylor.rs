@@ -243,9 +243,12 @@ impl<const N: usize> fmt::Debug for Scratch<N> {
 /// e^{−2(p−1)} ≤ rtol, within 2 ..= [`MAX_ORDER`].
 pub fn order_for(rtol: f64) -> usize {
     // The smallest p with e^{−2(p−1)} ≤ rtol, by a binary search of the decreasing
-    // table (no logarithm, and a few comparisons where a scan took twenty a step); NaN
-    // or 0 compare false throughout and get the highest order.
-    let above = E_MINUS_2K[1..MAX_ORDER].partition_point(|&e| !(e <= rtol));
+    // table (no logarithm, and a few comparisons where a scan took twenty a step); 0
+    // (and NaN) get the highest order.
+    if rtol.is_nan() {
+        return MAX_ORDER;
+    }
+    let above = E_MINUS_2K[1..MAX_ORDER].partition_point(|&e| e > rtol);
     (above + 2).min(MAX_ORDER)
 }
 
@@ -281,6 +284,58 @@ const E_MINUS_2K: [f64; LEN] = [
 
 /// e^{−0.7}, Jorba–Zou's factor on the bound of the last terms.
 const E_MINUS_07: f64 = 0.4965853037914095;
+
+/// ln x, for the step size: within 3e-8 of it (absolutely). ln x = e·ln 2 + ln f for
+/// x = 2^e·f with f in [√½, √2), ln f = 2 atanh s = 2(s + s³/3 + s⁵/5 + s⁷/7 + …) for
+/// s = (f − 1)/(f + 1), |s| ≤ 0.1716: the terms left out sum to at most
+/// 2|s|·s⁸/9/(1 − s²) < 3e-8. Zero, subnormal, infinite and NaN x by libm. A third of
+/// libm's instructions, and the same bits everywhere (IEEE operations only).
+fn ln_approx(x: f64) -> f64 {
+    if !(f64::MIN_POSITIVE..f64::INFINITY).contains(&x) {
+        return libm::log(x);
+    }
+    const MANTISSA: u64 = (1 << 52) - 1;
+    let bits = x.to_bits();
+    // x is positive: no sign bit.
+    let mut e = (bits >> 52) as i64 - 1023;
+    let mut f = f64::from_bits((bits & MANTISSA) | (1023 << 52));
+    if f > std::f64::consts::SQRT_2 {
+        f *= 0.5;
+        e += 1;
+    }
+    let s = (f - 1.0) / (f + 1.0);
+    let z = s * s;
+    let ln_f = 2.0 * s * (1.0 + z * (1.0 / 3.0 + z * (1.0 / 5.0 + z * (1.0 / 7.0))));
+    e as f64 * std::f64::consts::LN_2 + ln_f
+}
+
+/// e^x, for the step size: within 8e-9 of it (relatively). e^x = 2^n·e^r for n the
+/// integer nearest x/ln 2 and |r| ≤ ln 2/2 (+1e-13), e^r by its Taylor polynomial to
+/// r⁷, whose remainder is at most |r|⁸/8!·e^|r| < 7.4e-9. x outside [−700, 700) (where
+/// 2^n would leave the normal numbers) and NaN by libm.
+fn exp_approx(x: f64) -> f64 {
+    if !(-700.0..700.0).contains(&x) {
+        return libm::exp(x);
+    }
+    // 1.5·2^52: adding it rounds x/ln 2 to an integer (round to nearest, |x/ln 2| < 2^51).
+    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    let n = (x * std::f64::consts::LOG2_E + SHIFTER) - SHIFTER;
+    let r = x - n * std::f64::consts::LN_2;
+    let e_r = 1.0
+        + r * (1.0
+            + r * (1.0 / 2.0
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+    // |n| ≤ 1010: 2^n is a normal number, its exponent field n + 1023.
+    e_r * f64::from_bits(((n as i64 + 1023) as u64) << 52)
+}
+
+/// The factor on the step of [`ln_approx`] and [`exp_approx`]: their errors move
+/// ln h by at most 3e-8 (the logarithm's over k ≥ 1) and h by 8e-9 more, together less
+/// than 4e-8 of h, so h·(1 − 1e-7) is never above the step of the exact functions and
+/// at most 1.4e-7 of it below (≈ 1e-7 more steps: nothing).
+const STEP_MARGIN: f64 = 1.0 - 1e-7;
 
 /// The smallest step that still moves `t` by many units in the last place.
 fn resolvable(t: f64) -> f64 {
@@ -632,16 +687,17 @@ impl<const N: usize> Taylor<N> {
         }
         let mut next = |pd: &mut Pending<N>, k: usize| next_order(sys, t, &mut pd.c, k, work);
         // The Jorba–Zou step of a jet of order p: ln ρ = min over the last two orders
-        // k of −ln(m_k)/k (m_k = 0 gives +∞), and h = ρ·safety: two logarithms and one
-        // exponential a step. NaN (a non-finite coefficient) or zero fails; +∞ (every
-        // coefficient zero: the solution is constant) is `None`.
+        // k of −ln(m_k)/k (m_k = 0 gives +∞), and h = ρ·safety, by the short logarithm
+        // and exponential below (never above that formula's step, at most 2e-7 of it
+        // below). NaN (a non-finite coefficient) or zero fails; +∞ (every coefficient
+        // zero: the solution is constant) is `None`.
         let jorba_zou = |pd: &Pending<N>| {
-            let ln_radius = |k: usize| -libm::log(norm(&pd.c, k)) / k as f64;
+            let ln_radius = |k: usize| -ln_approx(norm(&pd.c, k)) * RECIP[k];
             let (a, b) = (ln_radius(p - 1), ln_radius(p));
             let h_jz = if a.is_nan() || b.is_nan() {
                 f64::NAN
             } else {
-                libm::exp(a.min(b) + ln_safety)
+                exp_approx(a.min(b) + ln_safety) * STEP_MARGIN
             };
             if h_jz.is_nan() || h_jz <= 0.0 {
                 Err(IntegrationError::NonFinite { t })
@@ -843,6 +899,73 @@ mod tests {
         // Step ≈ e^-2 times the radius of the series of cos (infinite: it is the
         // factorial decay that sets it), a fraction of the period.
         assert!(ig.h > 0.2 && ig.h < 2.0, "h = {}", ig.h);
+    }
+
+    /// The short logarithm and exponential are within their stated bounds, and the
+    /// step from them never above the exact formula's and at most 2e-7 below it.
+    #[test]
+    fn the_step_size_functions_keep_their_bounds() {
+        // A deterministic spread of arguments (an LCG: no dependency).
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut worst_ln, mut worst_exp, mut worst_step) = (0.0f64, 0.0f64, 0.0f64);
+        for _ in 0..200_000 {
+            let x = libm::exp2(2000.0 * uniform() - 1000.0) * (1.0 + uniform());
+            worst_ln = worst_ln.max((ln_approx(x) - libm::log(x)).abs());
+            let y = 1400.0 * uniform() - 700.0;
+            worst_exp = worst_exp.max((exp_approx(y) / libm::exp(y) - 1.0).abs());
+            let (m1, m2) = (
+                libm::exp2(300.0 * uniform() - 200.0),
+                libm::exp2(300.0 * uniform() - 200.0),
+            );
+            let p = 2 + (uniform() * 23.0) as usize;
+            let ln_safety = -2.0 - 0.7 / (p as f64 - 1.0);
+            let exact = libm::exp(
+                (-libm::log(m1) / (p - 1) as f64).min(-libm::log(m2) / p as f64) + ln_safety,
+            );
+            let fast = exp_approx(
+                (-ln_approx(m1) * RECIP[p - 1]).min(-ln_approx(m2) * RECIP[p]) + ln_safety,
+            ) * STEP_MARGIN;
+            assert!(fast <= exact, "{m1:e} {m2:e} {p}: {fast:e} > {exact:e}");
+            worst_step = worst_step.max(1.0 - fast / exact);
+        }
+        assert!(worst_ln < 3e-8, "ln {worst_ln:e}");
+        assert!(worst_exp < 8e-9, "exp {worst_exp:e}");
+        assert!(worst_step < 2e-7, "step {worst_step:e}");
+        for x in [
+            0.0,
+            1e-310,
+            f64::INFINITY,
+            f64::NAN,
+            1.0,
+            2.0,
+            f64::MIN_POSITIVE,
+        ] {
+            let (a, b) = (ln_approx(x), libm::log(x));
+            assert!(
+                a == b || (a - b).abs() < 3e-8 || (a.is_nan() && b.is_nan()),
+                "{x:e}"
+            );
+        }
+        for y in [
+            -1e3,
+            1e3,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.0,
+            -699.9,
+            699.9,
+        ] {
+            let (a, b) = (exp_approx(y), libm::exp(y));
+            assert!(a == b || (a / b - 1.0).abs() < 8e-9, "{y:e}");
+        }
+        assert!(exp_approx(f64::NAN).is_nan());
+        eprintln!("ln {worst_ln:e}, exp {worst_exp:e}, step {worst_step:e}");
     }
 
     #[test]
