@@ -668,6 +668,8 @@ impl<const N: usize> Taylor<N> {
         work: &mut Work,
     ) -> Result<(), IntegrationError> {
         let (p, bound_prev, bound_last, ln_safety) = bounds;
+        // (order_for's range already: said here, the jet's stores need no bounds checks)
+        let p = p.min(MAX_ORDER);
         let mut inv_w = [0.0; N];
         for i in 0..N {
             inv_w[i] = 1.0 / (scales.nominal[i] + scales.relative[i] * y[i].abs());
@@ -708,10 +710,16 @@ impl<const N: usize> Taylor<N> {
         let mut order = p;
         match shorten {
             // A full step: no test between the orders.
-            None => (0..p).for_each(|k| next(pd, k)),
+            None => {
+                // Order 0 apart: its branches (the jet's start) drop out of the loop's.
+                next(pd, 0);
+                (1..p).for_each(|k| next(pd, k));
+            }
             Some(left) => {
-                let mut left_pow = left;
-                for k in 0..p {
+                // Order 0 apart as above (its single term is never tested).
+                next(pd, 0);
+                let mut left_pow = left * left;
+                for k in 1..p {
                     next(pd, k);
                     let q = k + 1;
                     let prev_pow = left_pow;
