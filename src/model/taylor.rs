@@ -711,26 +711,40 @@ impl<const N: usize> Taylor<N> {
         match shorten {
             // A full step: no test between the orders.
             None => {
-                // Order 0 apart: its branches (the jet's start) drop out of the loop's.
+                // Orders 0 and 1 apart: their branches (the jet's start, the torque's rate)
+                // drop out of the loop's.
                 next(pd, 0);
-                (1..p).for_each(|k| next(pd, k));
+                // (p ≥ 2: order_for's range)
+                next(pd, 1);
+                (2..p).for_each(|k| next(pd, k));
             }
             Some(left) => {
-                // Order 0 apart as above (its single term is never tested).
+                // Orders 0 and 1 apart as above (the first test is of order 2).
                 next(pd, 0);
-                let mut left_pow = left * left;
-                for k in 1..p {
-                    next(pd, k);
-                    let q = k + 1;
-                    let prev_pow = left_pow;
-                    left_pow *= left;
-                    if q >= 2
-                        && q < p
+                // Whether the jet of order q is within the bounds, its coefficients of
+                // orders q − 1 and q weighted by `prev_pow` and `pow`: left^q and
+                // left^(q+1), as this code has always had them (docs/physics.md §13
+                // says m_{q−1} H^{q−1} and m_q H^q: one power of `left` apart).
+                let within = |pd: &Pending<N>, q: usize, prev_pow: f64, pow: f64| {
+                    q < p
                         && norm(&pd.c, q - 1) * prev_pow <= bound_prev
-                        && norm(&pd.c, q) * left_pow <= bound_last
-                    {
-                        order = q;
-                        break;
+                        && norm(&pd.c, q) * pow <= bound_last
+                };
+                next(pd, 1);
+                let prev_pow = left * left;
+                let mut left_pow = prev_pow * left;
+                if within(pd, 2, prev_pow, left_pow) {
+                    order = 2;
+                } else {
+                    for k in 2..p {
+                        next(pd, k);
+                        let q = k + 1;
+                        let prev_pow = left_pow;
+                        left_pow *= left;
+                        if within(pd, q, prev_pow, left_pow) {
+                            order = q;
+                            break;
+                        }
                     }
                 }
             }
