@@ -158,7 +158,7 @@ impl TaylorSystem<4> for Equations<'_> {
         let [x1, v1, x, xd] = y;
         // (v1, v2), (j·u_j, v2²), (cos u, cos u), (sin u, 0): each sum below
         // pairs a j-series with an (k−j)-series lane by lane.
-        let [vv, js, cc, sn] = &mut work.0;
+        let [vv, js, cc, sn] = &mut work.pairs;
         let v2k = v1[k] + xd[k];
         // j·u_j for the angle u = x2/R: the factor both sin/cos sums take.
         let juk = k as f64 * (x1[k] + x[k]) / p.r;
@@ -167,6 +167,9 @@ impl TaylorSystem<4> for Equations<'_> {
             let sq2 = v2k * v2k;
             let (s, c) = libm::sincos((x1[0] + x[0]) / p.r);
             (js[0], cc[0], sn[0]) = (Pair::new(juk, sq2), Pair::new(c, c), Pair::new(s, 0.0));
+            // Loop-invariant, but the compiler cannot tell (p might alias the jet):
+            // computed once a step, read by the higher orders.
+            work.held = [p.m2 * p.e / (p.r * p.r), 0.0 / p.r];
             (v1[0] * v1[0], sq2 * c)
         } else {
             // The five sums of order k in one pass over their inner terms j = 1 .. k−1,
@@ -195,10 +198,11 @@ impl TaylorSystem<4> for Equations<'_> {
             );
             (sq1, e + sq20 * csk + sq2 * cs0)
         };
-        let torque = match k {
-            0 => self.torque.at(t),
-            1 => self.torque.rate,
-            _ => 0.0,
+        let [ecc_factor, zero_term] = work.held;
+        let torque_term = match k {
+            0 => self.torque.at(t) / p.r,
+            1 => self.torque.rate / p.r,
+            _ => zero_term,
         };
         // The sign of v1's series: of v1 itself but where v1 = 0.
         let sign_v1 = match v1[0] {
@@ -208,8 +212,8 @@ impl TaylorSystem<4> for Equations<'_> {
         };
         let coupling = x[k] * p.s + xd[k] * p.k;
         let a1 = (coupling - sq1 * sign_v1 * p.c) / p.m1;
-        let eccentric = ecc * (p.m2 * p.e / (p.r * p.r));
-        let a2 = (-coupling + eccentric + torque / p.r) / d.m2_eff;
+        let eccentric = ecc * ecc_factor;
+        let a2 = (-coupling + eccentric + torque_term) / d.m2_eff;
         [v1[k], a1, xd[k], a2 - a1]
     }
 }

@@ -87,9 +87,15 @@ impl fmt::Debug for Pair {
 
 /// Intermediate series a hand-written jet keeps from one order to the next within a
 /// step ([`TaylorSystem::rhs_coefficient`]): [`WORK`] series of [`Pair`]s (two series
-/// interleaved). Not cleared between steps: a jet writes each order before it reads it.
+/// interleaved), and a few numbers order 0 computes for the higher orders. Not cleared
+/// between steps: a jet writes each order before it reads it.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Work(pub [[Pair; LEN]; WORK]);
+pub struct Work {
+    /// The series.
+    pub pairs: [[Pair; LEN]; WORK],
+    /// Order 0's numbers for the higher orders.
+    pub held: [f64; 2],
+}
 /// How many series of pairs [`Work`] holds.
 pub const WORK: usize = 4;
 
