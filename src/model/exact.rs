@@ -169,7 +169,14 @@ impl TaylorSystem<4> for Equations<'_> {
             (js[0], cc[0], sn[0]) = (Pair::new(juk, sq2), Pair::new(c, c), Pair::new(s, 0.0));
             // Loop-invariant, but the compiler cannot tell (p might alias the jet):
             // computed once a step, read by the higher orders.
-            work.held = [p.m2 * p.e / (p.r * p.r), 0.0 / p.r];
+            // So is the drag's factor sign(v1)·c where v1 ≠ 0 (0 stands for "the sign
+            // of v1's series, of its first nonzero coefficient, by order").
+            let drag = match v1[0] {
+                v if v > 0.0 => p.c,
+                v if v < 0.0 => -p.c,
+                _ => 0.0,
+            };
+            work.held = [p.m2 * p.e / (p.r * p.r), 0.0 / p.r, drag];
             (v1[0] * v1[0], sq2 * c)
         } else {
             // The five sums of order k in one pass over their inner terms j = 1 .. k−1,
@@ -198,20 +205,20 @@ impl TaylorSystem<4> for Equations<'_> {
             );
             (sq1, e + sq20 * csk + sq2 * cs0)
         };
-        let [ecc_factor, zero_term] = work.held;
+        let [ecc_factor, zero_term, drag] = work.held;
         let torque_term = match k {
             0 => self.torque.at(t) / p.r,
             1 => self.torque.rate / p.r,
             _ => zero_term,
         };
-        // The sign of v1's series: of v1 itself but where v1 = 0.
-        let sign_v1 = match v1[0] {
-            v if v > 0.0 => 1.0,
-            v if v < 0.0 => -1.0,
-            _ => sign(&v1[..=k]),
-        };
         let coupling = x[k] * p.s + xd[k] * p.k;
-        let a1 = (coupling - sq1 * sign_v1 * p.c) / p.m1;
+        // sq1·(±c) is (sq1·(±1))·c bit for bit (the sign's product is exact).
+        let drag = if drag == 0.0 {
+            sign(&v1[..=k]) * p.c
+        } else {
+            drag
+        };
+        let a1 = (coupling - sq1 * drag) / p.m1;
         let eccentric = ecc * ecc_factor;
         let a2 = (-coupling + eccentric + torque_term) / d.m2_eff;
         [v1[k], a1, xd[k], a2 - a1]

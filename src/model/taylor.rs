@@ -94,7 +94,7 @@ pub struct Work {
     /// The series.
     pub pairs: [[Pair; LEN]; WORK],
     /// Order 0's numbers for the higher orders.
-    pub held: [f64; 2],
+    pub held: [f64; 3],
 }
 /// How many series of pairs [`Work`] holds.
 pub const WORK: usize = 4;
