@@ -109,6 +109,17 @@ pub fn outputs_at<S: Scalar>(p: &Params, d: &Derived, torque: S, y: &[S; 4]) -> 
     }
 }
 
+/// k as f64 for k = 0 ..= MAX_ORDER: a load where the conversion takes two instructions.
+const ORDERS: [f64; LEN] = {
+    let mut o = [0.0; LEN];
+    let mut k = 0;
+    while k < LEN {
+        o[k] = k as f64;
+        k += 1;
+    }
+    o
+};
+
 /// The equations of motion over a communication step.
 pub struct Equations<'a> {
     /// Parameters.
@@ -161,7 +172,7 @@ impl TaylorSystem<4> for Equations<'_> {
         let [vv, js, cc, sn] = &mut work.pairs;
         let v2k = v1[k] + xd[k];
         // j·u_j for the angle u = x2/R: the factor both sin/cos sums take.
-        let juk = k as f64 * (x1[k] + x[k]) / p.r;
+        let juk = ORDERS[k] * (x1[k] + x[k]) / p.r;
         vv[k] = Pair::new(v1[k], v2k);
         let (sq1, ecc) = if k == 0 {
             let sq2 = v2k * v2k;
