@@ -95,9 +95,12 @@ impl Series {
 /// The sign of the series with coefficients `c` just after τ = 0: of its first nonzero
 /// coefficient (+1 when all are zero).
 pub fn sign(c: &[f64]) -> f64 {
-    c.iter()
-        .find(|&&a| a != 0.0)
-        .map_or(1.0, |&a| if a < 0.0 { -1.0 } else { 1.0 })
+    let of = |a: f64| if a < 0.0 { -1.0 } else { 1.0 };
+    match c.first() {
+        // The common case without the search's setup.
+        Some(&a) if a != 0.0 => of(a),
+        _ => c.iter().find(|&&a| a != 0.0).map_or(1.0, |&a| of(a)),
+    }
 }
 
 impl Add for Series {
