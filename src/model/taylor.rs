@@ -343,6 +343,21 @@ fn exp_approx(x: f64) -> f64 {
 /// at most 1.4e-7 of it below (≈ 1e-7 more steps: nothing).
 const STEP_MARGIN: f64 = 1.0 - 1e-7;
 
+/// For each order p ≥ 2 what a full step's last two weighted terms are at most,
+/// e^{−2(p−1)−0.7} and e^{−2} times that, and the logarithm of the Jorba–Zou safety
+/// factor, −2 − 0.7/(p − 1) (evaluated at compile time: the bits of the same
+/// expressions at run time, without their division).
+const BOUNDS: [[f64; 3]; LEN] = {
+    let mut b = [[0.0; 3]; LEN];
+    let mut p = 2;
+    while p < LEN {
+        let prev = E_MINUS_2K[p - 1] * E_MINUS_07;
+        b[p] = [prev, prev * E_MINUS_2K[1], -2.0 - 0.7 / (p as f64 - 1.0)];
+        p += 1;
+    }
+    b
+};
+
 /// The smallest step that still moves `t` by many units in the last place.
 fn resolvable(t: f64) -> f64 {
     16.0 * f64::EPSILON * t.abs().max(1.0)
@@ -537,13 +552,8 @@ impl<const N: usize> Taylor<N> {
         // answers costs one Horner sum).
         let bounds = || {
             let p = order_for(rtol);
-            let bound_prev = E_MINUS_2K[p - 1] * E_MINUS_07;
-            (
-                p,
-                bound_prev,
-                bound_prev * E_MINUS_2K[1],
-                -2.0 - 0.7 / (p as f64 - 1.0),
-            )
+            let [prev, last, ln_safety] = BOUNDS[p];
+            (p, prev, last, ln_safety)
         };
         let mut known = None;
         let mut steps = 0u64;
@@ -904,6 +914,15 @@ mod tests {
         }
         for (k, e) in E_MINUS_2K.iter().enumerate() {
             assert!((e - (-2.0 * k as f64).exp()).abs() <= 2.0 * f64::EPSILON * e);
+        }
+        for p in 2..LEN {
+            let prev = E_MINUS_2K[p - 1] * E_MINUS_07;
+            let ln_safety = -2.0 - 0.7 / (std::hint::black_box(p) as f64 - 1.0);
+            assert_eq!(
+                BOUNDS[p],
+                [prev, prev * E_MINUS_2K[1], ln_safety],
+                "p = {p}"
+            );
         }
         assert_eq!(order_for(f64::NAN), MAX_ORDER);
         assert_eq!(order_for(0.0), MAX_ORDER);
