@@ -104,9 +104,8 @@ pub trait TaylorSystem<const N: usize> {
     /// f(t, y).
     fn rhs<S: Scalar>(&self, t: S, y: &[S; N]) -> [S; N];
     /// The coefficient of order k of f(t + τ, y(t + τ)), given the coefficients of y of
-    /// orders 0 ..= k (`y[i][j]` of order j; the higher ones are left from an earlier step and must not
-    /// be read), called for
-    /// k = 0, 1, 2, … in turn within a step. By default [`TaylorSystem::rhs`] on
+    /// orders 0 ..= k (`y[i][j]` of order j; the higher ones are left from an earlier
+    /// step and must not be read), called for k = 0, 1, 2, … in turn within a step. By default [`TaylorSystem::rhs`] on
     /// [`Series`]: the right-hand side stays written once, but each order re-evaluates
     /// the lower ones (O(p³) per step). A system may give the same coefficients by its
     /// own recurrences in O(p²), keeping its intermediate series in `work`; it is then
@@ -1013,6 +1012,17 @@ mod tests {
         }
         assert!(exp_approx(f64::NAN).is_nan());
         eprintln!("ln {worst_ln:e}, exp {worst_exp:e}, step {worst_step:e}");
+    }
+
+    /// A pair's lanes are the scalar operations, bit for bit.
+    #[test]
+    fn pair_lanes_are_scalar_arithmetic() {
+        let (a, b, c) = ([0.1, -3.7e-5], [1.0 / 3.0, 2.9e11], [7.25, -1e-300]);
+        let p = Pair::new(c[0], c[1]).mul_add(Pair::new(a[0], a[1]), Pair::new(b[0], b[1]));
+        assert_eq!(p.get(), [c[0] + a[0] * b[0], c[1] + a[1] * b[1]]);
+        assert_eq!(Pair::default().get(), [0.0, 0.0]);
+        assert_eq!(Pair::new(1.0, 2.0), Pair::new(1.0, 2.0));
+        assert_eq!(format!("{:?}", Pair::new(1.0, 2.0)), "[1.0, 2.0]");
     }
 
     #[test]
