@@ -247,15 +247,47 @@ impl<const N: usize> fmt::Debug for Scratch<N> {
 /// The Jorba–Zou order for relative tolerance `rtol`: p = ⌈−ln(rtol)/2 + 1⌉, so that
 /// e^{−2(p−1)} ≤ rtol, within 2 ..= [`MAX_ORDER`].
 pub fn order_for(rtol: f64) -> usize {
-    // The smallest p with e^{−2(p−1)} ≤ rtol, by a binary search of the decreasing
-    // table (no logarithm, and a few comparisons where a scan took twenty a step); 0
-    // (and NaN) get the highest order.
-    if rtol.is_nan() {
+    // The smallest p with e^{−2(p−1)} ≤ rtol, without a logarithm: the order for the
+    // largest number of rtol's binade, from a table by its exponent, is rtol's or one
+    // less (the thresholds are e² > 2 apart, so a binade holds at most one). Zero,
+    // negative and NaN get the highest order.
+    if rtol <= 0.0 || rtol.is_nan() {
         return MAX_ORDER;
     }
-    let above = E_MINUS_2K[1..MAX_ORDER].partition_point(|&e| e > rtol);
-    (above + 2).min(MAX_ORDER)
+    let p = ORDER_OF_BINADE[(rtol.to_bits() >> 52) as usize] as usize;
+    if E_MINUS_2K[p - 1] <= rtol {
+        p
+    } else {
+        (p + 1).min(MAX_ORDER)
+    }
 }
+
+/// The smallest p in 2 ..= [`MAX_ORDER`] with e^{−2(p−1)} ≤ rtol, by a scan (the
+/// definition, for the table below and the tests).
+const fn order_by_scan(rtol: f64) -> usize {
+    let mut p = 2;
+    while p < MAX_ORDER {
+        if E_MINUS_2K[p - 1] <= rtol {
+            return p;
+        }
+        p += 1;
+    }
+    MAX_ORDER
+}
+
+/// For each biased exponent b of a positive f64, the order of the largest number with
+/// that exponent (below 2^(b−1022)); b = 2047 (infinity) gets 2.
+const ORDER_OF_BINADE: [u8; 2048] = {
+    let mut t = [2u8; 2048];
+    let mut b = 0;
+    while b < 2047 {
+        // The largest number of the binade: exponent b, every mantissa bit set.
+        let top = f64::from_bits(((b as u64) << 52) | ((1 << 52) - 1));
+        t[b] = order_by_scan(top) as u8;
+        b += 1;
+    }
+    t
+};
 
 /// e^{−2k} for k = 0 ..= [`MAX_ORDER`] (correctly rounded).
 #[allow(clippy::excessive_precision)]
@@ -924,6 +956,22 @@ mod tests {
             );
         }
         assert_eq!(order_for(f64::NAN), MAX_ORDER);
+        assert_eq!(order_for(-1e-8), MAX_ORDER);
+        assert_eq!(order_for(f64::INFINITY), 2);
+        // The binade table against the scan: at the thresholds, beside them, at binade
+        // edges and across every exponent.
+        let mut rtols = vec![f64::MIN_POSITIVE, 5e-324, f64::MAX, 1.0, 2.0, 0.999];
+        for e in &E_MINUS_2K {
+            rtols.extend([*e, e.next_up(), e.next_down(), e * 0.75, e * 1.5]);
+        }
+        for b in 0..2047u64 {
+            for m in [0, 1, 1 << 51, (1 << 52) - 1, 0x0009_e377_9b97_f4a7] {
+                rtols.push(f64::from_bits((b << 52) | m));
+            }
+        }
+        for r in rtols {
+            assert_eq!(order_for(r), order_by_scan(r), "rtol {r:e}");
+        }
         assert_eq!(order_for(0.0), MAX_ORDER);
         // One long interval: many full steps of the Jorba–Zou order.
         let mut ig = Taylor::default();
