@@ -18,6 +18,18 @@ pub const MAX_ORDER: usize = 24;
 /// Coefficients held: orders 0 ..= [`MAX_ORDER`].
 pub const LEN: usize = MAX_ORDER + 1;
 
+/// 1/k for k = 0 ..= [`MAX_ORDER`] (1/0 = +∞), the same bits as the division: the
+/// recurrences' factors by a load instead of a division each.
+pub const RECIP: [f64; LEN] = {
+    let mut r = [f64::INFINITY; LEN];
+    let mut k = 1;
+    while k < LEN {
+        r[k] = 1.0 / k as f64;
+        k += 1;
+    }
+    r
+};
+
 /// A truncated power series: coefficients `c[0..n]` are known, the rest are zero.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Series {
@@ -83,9 +95,12 @@ impl Series {
 /// The sign of the series with coefficients `c` just after τ = 0: of its first nonzero
 /// coefficient (+1 when all are zero).
 pub fn sign(c: &[f64]) -> f64 {
-    c.iter()
-        .find(|&&a| a != 0.0)
-        .map_or(1.0, |&a| if a < 0.0 { -1.0 } else { 1.0 })
+    let of = |a: f64| if a < 0.0 { -1.0 } else { 1.0 };
+    match c.first() {
+        // The common case without the search's setup.
+        Some(&a) if a != 0.0 => of(a),
+        _ => c.iter().find(|&&a| a != 0.0).map_or(1.0, |&a| of(a)),
+    }
 }
 
 impl Add for Series {

@@ -13,28 +13,107 @@ use dop853::{same_key, IntegrationError, Stats, MAX_STEPS_PER_CALL};
 use real_display::Short;
 
 use super::dual::Scalar;
-use super::series::{sign, Series, LEN, MAX_ORDER};
+use super::series::{sign, Series, LEN, MAX_ORDER, RECIP};
+
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::{__m128d, _mm_add_pd, _mm_mul_pd, _mm_set_pd, _mm_storeu_pd};
+
+/// Two numbers side by side, for a jet to run two sums in one packed instruction: on
+/// x86-64 an SSE2 register (the baseline of the architecture: the same instructions,
+/// hence the same bits, on every x86-64 target; the compiler's own vectorizer pairs the
+/// wrong terms), elsewhere two `f64`. Each lane is IEEE arithmetic of its own, so a sum
+/// kept in one lane has the bits of the same sum written in scalars.
+#[derive(Clone, Copy)]
+pub struct Pair(
+    #[cfg(target_arch = "x86_64")] __m128d,
+    #[cfg(not(target_arch = "x86_64"))] [f64; 2],
+);
+
+impl Pair {
+    /// (lo, hi).
+    #[inline(always)]
+    pub fn new(lo: f64, hi: f64) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: SSE2 is part of x86-64 itself (every x86-64 CPU has it), which is all
+        // the intrinsic requires.
+        return Pair(unsafe { _mm_set_pd(hi, lo) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return Pair([lo, hi]);
+    }
+
+    /// [lo, hi].
+    #[inline(always)]
+    pub fn get(self) -> [f64; 2] {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let mut out = [0.0; 2];
+            // SAFETY: SSE2 as above; `out` is two writable f64, what the unaligned
+            // store writes.
+            unsafe { _mm_storeu_pd(out.as_mut_ptr(), self.0) };
+            out
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        return self.0;
+    }
+
+    /// self + a·b lane by lane (a product, then a sum: no fused multiply-add).
+    #[inline(always)]
+    pub fn mul_add(self, a: Pair, b: Pair) -> Pair {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: SSE2 as in `new`.
+        return Pair(unsafe { _mm_add_pd(self.0, _mm_mul_pd(a.0, b.0)) });
+        #[cfg(not(target_arch = "x86_64"))]
+        return Pair([self.0[0] + a.0[0] * b.0[0], self.0[1] + a.0[1] * b.0[1]]);
+    }
+}
+
+impl Default for Pair {
+    fn default() -> Self {
+        Pair::new(0.0, 0.0)
+    }
+}
+
+impl PartialEq for Pair {
+    fn eq(&self, o: &Self) -> bool {
+        self.get() == o.get()
+    }
+}
+
+impl fmt::Debug for Pair {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.get().fmt(f)
+    }
+}
 
 /// Intermediate series a hand-written jet keeps from one order to the next within a
-/// step ([`TaylorSystem::rhs_coefficient`]); zero at the start of each step.
-pub type Work = [[f64; LEN]; WORK];
-/// How many intermediate series [`Work`] holds.
-pub const WORK: usize = 6;
+/// step ([`TaylorSystem::rhs_coefficient`]): [`WORK`] series of [`Pair`]s (two series
+/// interleaved), and a few numbers order 0 computes for the higher orders. Not cleared
+/// between steps: a jet writes each order before it reads it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Work {
+    /// The series.
+    pub pairs: [[Pair; LEN]; WORK],
+    /// Order 0's numbers for the higher orders.
+    pub held: [f64; 3],
+}
+/// How many series of pairs [`Work`] holds.
+pub const WORK: usize = 4;
 
 /// A system y' = f(t, y) whose right-hand side is written once for every [`Scalar`].
 pub trait TaylorSystem<const N: usize> {
     /// f(t, y).
     fn rhs<S: Scalar>(&self, t: S, y: &[S; N]) -> [S; N];
     /// The coefficient of order k of f(t + τ, y(t + τ)), given the coefficients of y of
-    /// orders 0 ..= k (`y[i][j]` of order j; the higher ones are zero), called for
-    /// k = 0, 1, 2, … in turn within a step. By default [`TaylorSystem::rhs`] on
+    /// orders 0 ..= k (`y[i][j]` of order j; the higher ones are left from an earlier
+    /// step and must not be read), called for k = 0, 1, 2, … in turn within a step. By default [`TaylorSystem::rhs`] on
     /// [`Series`]: the right-hand side stays written once, but each order re-evaluates
     /// the lower ones (O(p³) per step). A system may give the same coefficients by its
     /// own recurrences in O(p²), keeping its intermediate series in `work`; it is then
     /// tested against this default.
     fn rhs_coefficient(&self, t: f64, y: &[[f64; LEN]; N], k: usize, work: &mut Work) -> [f64; N] {
         let _ = work;
-        let ys = y.map(|c| Series { c, n: k + 1 });
+        // Only orders 0 ..= k are this step's (a reused storage holds older ones above).
+        let ys = y.map(|c| Series::from_coefficients(&c, k + 1));
         let f = self.rhs(Series::linear(t, 1.0), &ys);
         let mut out = [0.0; N];
         for (o, s) in out.iter_mut().zip(&f) {
@@ -55,9 +134,10 @@ pub type Scales<const N: usize> = dop853::Tolerance<N>;
 
 /// A step taken whose polynomial still answers later points: the Taylor coefficients
 /// at its start `t0` (orders 0 ..= `order`) and its length `h`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug)]
 pub struct Pending<const N: usize> {
-    /// Coefficients of each component.
+    /// Coefficients of each component (above `order`: left from an earlier step, whose
+    /// storage this one reuses; not part of the step).
     pub c: [[f64; LEN]; N],
     /// The polynomial's order.
     pub order: usize,
@@ -65,6 +145,18 @@ pub struct Pending<const N: usize> {
     pub t0: f64,
     /// The step's length.
     pub h: f64,
+}
+
+/// Equal steps: the same order, start, length and coefficients up to the order (what
+/// [`Taylor::to_words`] keeps).
+impl<const N: usize> PartialEq for Pending<N> {
+    fn eq(&self, o: &Self) -> bool {
+        let n = self.order.min(LEN - 1) + 1;
+        self.order == o.order
+            && self.t0 == o.t0
+            && self.h == o.h
+            && self.c.iter().zip(&o.c).all(|(a, b)| a[..n] == b[..n])
+    }
 }
 
 impl<const N: usize> Pending<N> {
@@ -117,17 +209,86 @@ pub struct Taylor<const N: usize> {
     pub inputs: Option<[f64; 2]>,
     /// The pending step, taken with those inputs.
     pub pending: Option<Pending<N>>,
+    /// Where a step is built that is not kept, and the jet's intermediate series.
+    scratch: Scratch<N>,
+}
+
+/// Storage reused from step to step so that no step clears two kilobytes: not part of
+/// the integrator's state (every step writes what it reads of it first), so equal to
+/// any other and left out of [`Taylor::to_words`].
+#[derive(Clone, Copy)]
+struct Scratch<const N: usize> {
+    /// A restart's step (evaluated at its end and dropped).
+    jet: Pending<N>,
+    /// The hand-written jet's intermediate series.
+    work: Work,
+}
+
+impl<const N: usize> Default for Scratch<N> {
+    fn default() -> Self {
+        Scratch {
+            jet: Pending::ZERO,
+            work: Work::default(),
+        }
+    }
+}
+
+impl<const N: usize> PartialEq for Scratch<N> {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl<const N: usize> fmt::Debug for Scratch<N> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("Scratch")
+    }
 }
 
 /// The Jorba–Zou order for relative tolerance `rtol`: p = ⌈−ln(rtol)/2 + 1⌉, so that
 /// e^{−2(p−1)} ≤ rtol, within 2 ..= [`MAX_ORDER`].
 pub fn order_for(rtol: f64) -> usize {
-    // The smallest p with e^{−2(p−1)} ≤ rtol (by a table: no logarithm per restart);
-    // NaN or 0 compare false throughout and get the highest order.
-    (2..=MAX_ORDER)
-        .find(|&p| E_MINUS_2K[p - 1] <= rtol)
-        .unwrap_or(MAX_ORDER)
+    // The smallest p with e^{−2(p−1)} ≤ rtol, without a logarithm: the order for the
+    // largest number of rtol's binade, from a table by its exponent, is rtol's or one
+    // less (the thresholds are e² > 2 apart, so a binade holds at most one). Zero,
+    // negative and NaN get the highest order.
+    if rtol <= 0.0 || rtol.is_nan() {
+        return MAX_ORDER;
+    }
+    let p = ORDER_OF_BINADE[(rtol.to_bits() >> 52) as usize] as usize;
+    if E_MINUS_2K[p - 1] <= rtol {
+        p
+    } else {
+        (p + 1).min(MAX_ORDER)
+    }
 }
+
+/// The smallest p in 2 ..= [`MAX_ORDER`] with e^{−2(p−1)} ≤ rtol, by a scan (the
+/// definition, for the table below and the tests).
+const fn order_by_scan(rtol: f64) -> usize {
+    let mut p = 2;
+    while p < MAX_ORDER {
+        if E_MINUS_2K[p - 1] <= rtol {
+            return p;
+        }
+        p += 1;
+    }
+    MAX_ORDER
+}
+
+/// For each biased exponent b of a positive f64, the order of the largest number with
+/// that exponent (below 2^(b−1022)); b = 2047 (infinity) gets 2.
+const ORDER_OF_BINADE: [u8; 2048] = {
+    let mut t = [2u8; 2048];
+    let mut b = 0;
+    while b < 2047 {
+        // The largest number of the binade: exponent b, every mantissa bit set.
+        let top = f64::from_bits(((b as u64) << 52) | ((1 << 52) - 1));
+        t[b] = order_by_scan(top) as u8;
+        b += 1;
+    }
+    t
+};
 
 /// e^{−2k} for k = 0 ..= [`MAX_ORDER`] (correctly rounded).
 #[allow(clippy::excessive_precision)]
@@ -161,6 +322,73 @@ const E_MINUS_2K: [f64; LEN] = [
 
 /// e^{−0.7}, Jorba–Zou's factor on the bound of the last terms.
 const E_MINUS_07: f64 = 0.4965853037914095;
+
+/// ln x, for the step size: within 3e-8 of it (absolutely). ln x = e·ln 2 + ln f for
+/// x = 2^e·f with f in [√½, √2), ln f = 2 atanh s = 2(s + s³/3 + s⁵/5 + s⁷/7 + …) for
+/// s = (f − 1)/(f + 1), |s| ≤ 0.1716: the terms left out sum to at most
+/// 2|s|·s⁸/9/(1 − s²) < 3e-8. Zero, subnormal, infinite and NaN x by libm. A third of
+/// libm's instructions, and the same bits everywhere (IEEE operations only).
+fn ln_approx(x: f64) -> f64 {
+    if !(f64::MIN_POSITIVE..f64::INFINITY).contains(&x) {
+        return libm::log(x);
+    }
+    const MANTISSA: u64 = (1 << 52) - 1;
+    let bits = x.to_bits();
+    // x is positive: no sign bit.
+    let mut e = (bits >> 52) as i64 - 1023;
+    let mut f = f64::from_bits((bits & MANTISSA) | (1023 << 52));
+    if f > std::f64::consts::SQRT_2 {
+        f *= 0.5;
+        e += 1;
+    }
+    let s = (f - 1.0) / (f + 1.0);
+    let z = s * s;
+    let ln_f = 2.0 * s * (1.0 + z * (1.0 / 3.0 + z * (1.0 / 5.0 + z * (1.0 / 7.0))));
+    e as f64 * std::f64::consts::LN_2 + ln_f
+}
+
+/// e^x, for the step size: within 8e-9 of it (relatively). e^x = 2^n·e^r for n the
+/// integer nearest x/ln 2 and |r| ≤ ln 2/2 (+1e-13), e^r by its Taylor polynomial to
+/// r⁷, whose remainder is at most |r|⁸/8!·e^|r| < 7.4e-9. x outside [−700, 700) (where
+/// 2^n would leave the normal numbers) and NaN by libm.
+fn exp_approx(x: f64) -> f64 {
+    if !(-700.0..700.0).contains(&x) {
+        return libm::exp(x);
+    }
+    // 1.5·2^52: adding it rounds x/ln 2 to an integer (round to nearest, |x/ln 2| < 2^51).
+    const SHIFTER: f64 = 6_755_399_441_055_744.0;
+    let n = (x * std::f64::consts::LOG2_E + SHIFTER) - SHIFTER;
+    let r = x - n * std::f64::consts::LN_2;
+    let e_r = 1.0
+        + r * (1.0
+            + r * (1.0 / 2.0
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+    // |n| ≤ 1010: 2^n is a normal number, its exponent field n + 1023.
+    e_r * f64::from_bits(((n as i64 + 1023) as u64) << 52)
+}
+
+/// The factor on the step of [`ln_approx`] and [`exp_approx`]: their errors move
+/// ln h by at most 3e-8 (the logarithm's over k ≥ 1) and h by 8e-9 more, together less
+/// than 4e-8 of h, so h·(1 − 1e-7) is never above the step of the exact functions and
+/// at most 1.4e-7 of it below (≈ 1e-7 more steps: nothing).
+const STEP_MARGIN: f64 = 1.0 - 1e-7;
+
+/// For each order p ≥ 2 what a full step's last two weighted terms are at most,
+/// e^{−2(p−1)−0.7} and e^{−2} times that, and the logarithm of the Jorba–Zou safety
+/// factor, −2 − 0.7/(p − 1) (evaluated at compile time: the bits of the same
+/// expressions at run time, without their division).
+const BOUNDS: [[f64; 3]; LEN] = {
+    let mut b = [[0.0; 3]; LEN];
+    let mut p = 2;
+    while p < LEN {
+        let prev = E_MINUS_2K[p - 1] * E_MINUS_07;
+        b[p] = [prev, prev * E_MINUS_2K[1], -2.0 - 0.7 / (p as f64 - 1.0)];
+        p += 1;
+    }
+    b
+};
 
 /// The smallest step that still moves `t` by many units in the last place.
 fn resolvable(t: f64) -> f64 {
@@ -291,6 +519,7 @@ impl<const N: usize> Taylor<N> {
             stats,
             inputs,
             pending,
+            scratch: Scratch::default(),
         })
     }
 
@@ -299,6 +528,16 @@ impl<const N: usize> Taylor<N> {
     pub fn answering(&self, inputs: Option<[f64; 2]>, t: f64, t_end: f64) -> Option<&Pending<N>> {
         let pd = self.pending.as_ref()?;
         (same_key(inputs, self.inputs) && t >= pd.t0 && t_end <= pd.t0 + pd.h).then_some(pd)
+    }
+
+    /// Whether a call with these inputs from `t` to `t_end` goes on from the end of the
+    /// pending step (which it contains `t` in and ends before `t_end`): the call then
+    /// starts from that end, evaluated from the pending step, and does not read `y`.
+    pub fn runs_out(&self, inputs: Option<[f64; 2]>, t: f64, t_end: f64) -> bool {
+        self.pending.as_ref().is_some_and(|pd| {
+            let end = pd.t0 + pd.h;
+            same_key(inputs, self.inputs) && t >= pd.t0 && t <= end && t_end > end
+        })
     }
 
     /// Integrates from `*t` to `t_end` (exactly), relative tolerance `rtol` on the
@@ -324,6 +563,43 @@ impl<const N: usize> Taylor<N> {
         scales: &Scales<N>,
         inputs: Option<[f64; 2]>,
     ) -> Result<(), IntegrationError> {
+        self.run(sys, t, y, t_end, rtol, scales, inputs, false)
+            .map(|_| ())
+    }
+
+    /// [`Taylor::integrate`], but a call that ends inside the pending step (every call
+    /// whose key is the last call's) leaves `y` as it was at that step's start and
+    /// returns `true`: the state at `t_end` is then the pending step's polynomial there,
+    /// for the caller to evaluate when it is read.
+    #[allow(clippy::too_many_arguments)]
+    pub fn integrate_lazily<Sys: TaylorSystem<N>>(
+        &mut self,
+        sys: &Sys,
+        t: &mut f64,
+        y: &mut [f64; N],
+        t_end: f64,
+        rtol: f64,
+        scales: &Scales<N>,
+        inputs: Option<[f64; 2]>,
+    ) -> Result<bool, IntegrationError> {
+        self.run(sys, t, y, t_end, rtol, scales, inputs, true)
+    }
+
+    /// [`Taylor::integrate`] (`lazy`: [`Taylor::integrate_lazily`]); `Ok(true)` when the
+    /// state at the end is left to the pending step.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn run<Sys: TaylorSystem<N>>(
+        &mut self,
+        sys: &Sys,
+        t: &mut f64,
+        y: &mut [f64; N],
+        t_end: f64,
+        rtol: f64,
+        scales: &Scales<N>,
+        inputs: Option<[f64; 2]>,
+        lazy: bool,
+    ) -> Result<bool, IntegrationError> {
         let reuse = same_key(inputs, self.inputs);
         self.inputs = inputs;
         if !reuse {
@@ -335,78 +611,105 @@ impl<const N: usize> Taylor<N> {
         // answers costs one Horner sum).
         let bounds = || {
             let p = order_for(rtol);
-            let bound_prev = E_MINUS_2K[p - 1] * E_MINUS_07;
-            (
-                p,
-                bound_prev,
-                bound_prev * E_MINUS_2K[1],
-                -2.0 - 0.7 / (p as f64 - 1.0),
-            )
+            let [prev, last, ln_safety] = BOUNDS[p];
+            (p, prev, last, ln_safety)
         };
         let mut known = None;
         let mut steps = 0u64;
         loop {
+            // A pending step is used up here or answers: either way not kept as it is
+            // (its storage takes the next step, or it is dropped on a return below).
             if let Some(pd) = &self.pending {
                 let end = pd.t0 + pd.h;
                 if *t >= pd.t0 && *t <= end {
                     if t_end <= end {
                         if t_end > *t {
+                            if lazy {
+                                *t = t_end;
+                                return Ok(true);
+                            }
                             *y = pd.at(t_end - pd.t0);
                             *t = t_end;
                         }
-                        return Ok(());
+                        return Ok(false);
                     }
                     *y = pd.at(pd.h);
                     *t = end;
                 }
                 // Run out (or not this point's: a state that was not ours).
-                self.pending = None;
             }
             if *t >= t_end {
-                return Ok(());
+                self.pending = None;
+                return Ok(false);
             }
             if steps >= MAX_STEPS_PER_CALL {
+                self.pending = None;
                 return Err(IntegrationError::TooManySteps { t: *t });
             }
             if rtol < f64::EPSILON {
                 // The bounds on the last terms are below the rounding of the sum itself:
                 // only a step of zero length meets them (DOP853's step underflows too).
+                self.pending = None;
                 return Err(IntegrationError::StepSizeUnderflow { t: *t, h: 0.0 });
             }
             let left = t_end - *t;
             let b = *known.get_or_insert_with(bounds);
-            // The jet is built where it is kept (a step is a kilobyte: no copies).
             let Taylor {
                 h: last_h,
                 order: last_order,
                 stats,
                 pending,
+                scratch,
                 ..
             } = self;
-            let step = pending.insert(Pending::ZERO);
-            let shorten = (!reuse).then_some(left);
-            if let Err(e) = Self::step(
-                last_h, last_order, stats, sys, *t, y, b, scales, shorten, step,
-            ) {
-                self.pending = None;
-                return Err(e);
-            }
-            steps += 1;
             if reuse {
-                if step.h < left && step.h < resolvable(*t) {
-                    let h = step.h;
+                // The jet is built where it is kept (a step is a kilobyte: no copies),
+                // over the used-up step's coefficients.
+                let step = pending.get_or_insert_with(|| Pending::ZERO);
+                let r = Self::step(
+                    last_h,
+                    last_order,
+                    stats,
+                    sys,
+                    *t,
+                    y,
+                    b,
+                    scales,
+                    None,
+                    step,
+                    &mut scratch.work,
+                );
+                steps += 1;
+                let h = step.h;
+                if let Err(e) = r {
+                    self.pending = None;
+                    return Err(e);
+                }
+                if h < left && h < resolvable(*t) {
                     self.pending = None;
                     return Err(IntegrationError::StepSizeUnderflow { t: *t, h });
                 }
                 continue;
             }
-            // A restart's step lands on t_end and is not kept.
-            let Some(step) = self.pending.as_ref() else {
-                return Err(IntegrationError::NonFinite { t: *t });
-            };
+            // A restart's step lands on t_end and is not kept: it is built in the
+            // scratch storage.
+            let step = &mut scratch.jet;
+            Self::step(
+                last_h,
+                last_order,
+                stats,
+                sys,
+                *t,
+                y,
+                b,
+                scales,
+                Some(left),
+                step,
+                &mut scratch.work,
+            )?;
+            steps += 1;
             let h = step.h.min(left);
             let y_new = step.at(h);
-            self.pending = None;
             if h < left && h < resolvable(*t) {
                 return Err(IntegrationError::StepSizeUnderflow { t: *t, h });
             }
@@ -437,8 +740,11 @@ impl<const N: usize> Taylor<N> {
         scales: &Scales<N>,
         shorten: Option<f64>,
         pd: &mut Pending<N>,
+        work: &mut Work,
     ) -> Result<(), IntegrationError> {
         let (p, bound_prev, bound_last, ln_safety) = bounds;
+        // (order_for's range already: said here, the jet's stores need no bounds checks)
+        let p = p.min(MAX_ORDER);
         let mut inv_w = [0.0; N];
         for i in 0..N {
             inv_w[i] = 1.0 / (scales.nominal[i] + scales.relative[i] * y[i].abs());
@@ -456,57 +762,80 @@ impl<const N: usize> Taylor<N> {
         for (c, &v) in pd.c.iter_mut().zip(y) {
             c[0] = v;
         }
-        let mut work = [[0.0; LEN]; WORK];
-        let mut order = p;
-        let left = shorten.unwrap_or(0.0);
-        let mut left_pow = left;
-        for k in 0..p {
-            let f = sys.rhs_coefficient(t, &pd.c, k, &mut work);
-            stats.rhs_evals += 1;
-            let inv = 1.0 / (k + 1) as f64;
-            for (c, fi) in pd.c.iter_mut().zip(f) {
-                c[k + 1] = fi * inv;
-            }
-            let q = k + 1;
-            let prev_pow = left_pow;
-            left_pow *= left;
-            if shorten.is_some()
-                && q >= 2
-                && q < p
-                && norm(&pd.c, q - 1) * prev_pow <= bound_prev
-                && norm(&pd.c, q) * left_pow <= bound_last
-            {
-                order = q;
-                break;
-            }
-        }
-        let mut h = left;
-        if order == p {
-            // ln ρ = min over the last two orders k of −ln(m_k)/k (m_k = 0 gives +∞),
-            // and h = ρ·safety: two logarithms and one exponential a step.
-            let ln_radius = |k: usize| -libm::log(norm(&pd.c, k)) / k as f64;
+        let mut next = |pd: &mut Pending<N>, k: usize| next_order(sys, t, &mut pd.c, k, work);
+        // The Jorba–Zou step of a jet of order p: ln ρ = min over the last two orders
+        // k of −ln(m_k)/k (m_k = 0 gives +∞), and h = ρ·safety, by the short logarithm
+        // and exponential below (never above that formula's step, at most 2e-7 of it
+        // below). NaN (a non-finite coefficient) or zero fails; +∞ (every coefficient
+        // zero: the solution is constant) is `None`.
+        let jorba_zou = |pd: &Pending<N>| {
+            let ln_radius = |k: usize| -ln_approx(norm(&pd.c, k)) * RECIP[k];
             let (a, b) = (ln_radius(p - 1), ln_radius(p));
             let h_jz = if a.is_nan() || b.is_nan() {
                 f64::NAN
             } else {
-                libm::exp(a.min(b) + ln_safety)
+                exp_approx(a.min(b) + ln_safety) * STEP_MARGIN
             };
             if h_jz.is_nan() || h_jz <= 0.0 {
-                // NaN (a non-finite coefficient) or zero.
-                return Err(IntegrationError::NonFinite { t });
-            }
-            if !h_jz.is_finite() {
-                // Every coefficient zero: the solution is constant; one step to the end.
-                h = if shorten.is_some() { left } else { f64::MAX };
+                Err(IntegrationError::NonFinite { t })
             } else {
-                *last_h = h_jz;
-                h = if shorten.is_some() {
-                    h_jz.min(left)
-                } else {
-                    h_jz
+                Ok(h_jz.is_finite().then_some(h_jz))
+            }
+        };
+        let mut order = p;
+        match shorten {
+            // A full step: no test between the orders.
+            None => {
+                // Orders 0 and 1 apart: their branches (the jet's start, the torque's rate)
+                // drop out of the loop's.
+                next(pd, 0);
+                // (p ≥ 2: order_for's range)
+                next(pd, 1);
+                (2..p).for_each(|k| next(pd, k));
+            }
+            Some(left) => {
+                // Orders 0 and 1 apart as above (the first test is of order 2).
+                next(pd, 0);
+                // Whether the jet of order q is within the bounds, its coefficients of
+                // orders q − 1 and q weighted by `prev_pow` and `pow`: left^q and
+                // left^(q+1), as this code has always had them (docs/physics.md §13
+                // says m_{q−1} H^{q−1} and m_q H^q: one power of `left` apart).
+                let within = |pd: &Pending<N>, q: usize, prev_pow: f64, pow: f64| {
+                    q < p
+                        && norm(&pd.c, q - 1) * prev_pow <= bound_prev
+                        && norm(&pd.c, q) * pow <= bound_last
                 };
+                next(pd, 1);
+                let prev_pow = left * left;
+                let mut left_pow = prev_pow * left;
+                if within(pd, 2, prev_pow, left_pow) {
+                    order = 2;
+                } else {
+                    for k in 2..p {
+                        next(pd, k);
+                        let q = k + 1;
+                        let prev_pow = left_pow;
+                        left_pow *= left;
+                        if within(pd, q, prev_pow, left_pow) {
+                            order = q;
+                            break;
+                        }
+                    }
+                }
             }
         }
+        // One series evaluation per order.
+        stats.rhs_evals += order as u64;
+        let left = shorten.unwrap_or(f64::MAX);
+        let mut h = if order < p {
+            left
+        } else if let Some(h_jz) = jorba_zou(pd)? {
+            *last_h = h_jz;
+            h_jz.min(left)
+        } else {
+            // One step to the end.
+            left
+        };
         let mut shortened = order < p || h < *last_h;
         if let Some(i) = sys.sign_read() {
             let sign = sign(&pd.c[i][..=order]);
@@ -533,6 +862,23 @@ impl<const N: usize> Taylor<N> {
         stats.steps += 1;
         (pd.order, pd.h) = (order, h);
         Ok(())
+    }
+}
+
+/// The coefficients of order k + 1 of the jet `c` (orders 0 ..= k known): the system's
+/// coefficient of order k of f over k + 1. Inlined into both loops of a step (the jet is
+/// most of a step's work).
+#[inline(always)]
+fn next_order<const N: usize, Sys: TaylorSystem<N>>(
+    sys: &Sys,
+    t: f64,
+    c: &mut [[f64; LEN]; N],
+    k: usize,
+    work: &mut Work,
+) {
+    let f = sys.rhs_coefficient(t, c, k, work);
+    for (ci, fi) in c.iter_mut().zip(f) {
+        ci[k + 1] = fi * RECIP[k + 1];
     }
 }
 
@@ -628,7 +974,32 @@ mod tests {
         for (k, e) in E_MINUS_2K.iter().enumerate() {
             assert!((e - (-2.0 * k as f64).exp()).abs() <= 2.0 * f64::EPSILON * e);
         }
+        for p in 2..LEN {
+            let prev = E_MINUS_2K[p - 1] * E_MINUS_07;
+            let ln_safety = -2.0 - 0.7 / (std::hint::black_box(p) as f64 - 1.0);
+            assert_eq!(
+                BOUNDS[p],
+                [prev, prev * E_MINUS_2K[1], ln_safety],
+                "p = {p}"
+            );
+        }
         assert_eq!(order_for(f64::NAN), MAX_ORDER);
+        assert_eq!(order_for(-1e-8), MAX_ORDER);
+        assert_eq!(order_for(f64::INFINITY), 2);
+        // The binade table against the scan: at the thresholds, beside them, at binade
+        // edges and across every exponent.
+        let mut rtols = vec![f64::MIN_POSITIVE, 5e-324, f64::MAX, 1.0, 2.0, 0.999];
+        for e in &E_MINUS_2K {
+            rtols.extend([*e, e.next_up(), e.next_down(), e * 0.75, e * 1.5]);
+        }
+        for b in 0..2047u64 {
+            for m in [0, 1, 1 << 51, (1 << 52) - 1, 0x0009_e377_9b97_f4a7] {
+                rtols.push(f64::from_bits((b << 52) | m));
+            }
+        }
+        for r in rtols {
+            assert_eq!(order_for(r), order_by_scan(r), "rtol {r:e}");
+        }
         assert_eq!(order_for(0.0), MAX_ORDER);
         // One long interval: many full steps of the Jorba–Zou order.
         let mut ig = Taylor::default();
@@ -650,6 +1021,84 @@ mod tests {
         // Step ≈ e^-2 times the radius of the series of cos (infinite: it is the
         // factorial decay that sets it), a fraction of the period.
         assert!(ig.h > 0.2 && ig.h < 2.0, "h = {}", ig.h);
+    }
+
+    /// The short logarithm and exponential are within their stated bounds, and the
+    /// step from them never above the exact formula's and at most 2e-7 below it.
+    #[test]
+    fn the_step_size_functions_keep_their_bounds() {
+        // A deterministic spread of arguments (an LCG: no dependency).
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut worst_ln, mut worst_exp, mut worst_step) = (0.0f64, 0.0f64, 0.0f64);
+        for _ in 0..200_000 {
+            let x = libm::exp2(2000.0 * uniform() - 1000.0) * (1.0 + uniform());
+            worst_ln = worst_ln.max((ln_approx(x) - libm::log(x)).abs());
+            let y = 1400.0 * uniform() - 700.0;
+            worst_exp = worst_exp.max((exp_approx(y) / libm::exp(y) - 1.0).abs());
+            let (m1, m2) = (
+                libm::exp2(300.0 * uniform() - 200.0),
+                libm::exp2(300.0 * uniform() - 200.0),
+            );
+            let p = 2 + (uniform() * 23.0) as usize;
+            let ln_safety = -2.0 - 0.7 / (p as f64 - 1.0);
+            let exact = libm::exp(
+                (-libm::log(m1) / (p - 1) as f64).min(-libm::log(m2) / p as f64) + ln_safety,
+            );
+            let fast = exp_approx(
+                (-ln_approx(m1) * RECIP[p - 1]).min(-ln_approx(m2) * RECIP[p]) + ln_safety,
+            ) * STEP_MARGIN;
+            assert!(fast <= exact, "{m1:e} {m2:e} {p}: {fast:e} > {exact:e}");
+            worst_step = worst_step.max(1.0 - fast / exact);
+        }
+        assert!(worst_ln < 3e-8, "ln {worst_ln:e}");
+        assert!(worst_exp < 8e-9, "exp {worst_exp:e}");
+        assert!(worst_step < 2e-7, "step {worst_step:e}");
+        for x in [
+            0.0,
+            1e-310,
+            f64::INFINITY,
+            f64::NAN,
+            1.0,
+            2.0,
+            f64::MIN_POSITIVE,
+        ] {
+            let (a, b) = (ln_approx(x), libm::log(x));
+            assert!(
+                a == b || (a - b).abs() < 3e-8 || (a.is_nan() && b.is_nan()),
+                "{x:e}"
+            );
+        }
+        for y in [
+            -1e3,
+            1e3,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.0,
+            -699.9,
+            699.9,
+        ] {
+            let (a, b) = (exp_approx(y), libm::exp(y));
+            assert!(a == b || (a / b - 1.0).abs() < 8e-9, "{y:e}");
+        }
+        assert!(exp_approx(f64::NAN).is_nan());
+        eprintln!("ln {worst_ln:e}, exp {worst_exp:e}, step {worst_step:e}");
+    }
+
+    /// A pair's lanes are the scalar operations, bit for bit.
+    #[test]
+    fn pair_lanes_are_scalar_arithmetic() {
+        let (a, b, c) = ([0.1, -3.7e-5], [1.0 / 3.0, 2.9e11], [7.25, -1e-300]);
+        let p = Pair::new(c[0], c[1]).mul_add(Pair::new(a[0], a[1]), Pair::new(b[0], b[1]));
+        assert_eq!(p.get(), [c[0] + a[0] * b[0], c[1] + a[1] * b[1]]);
+        assert_eq!(Pair::default().get(), [0.0, 0.0]);
+        assert_eq!(Pair::new(1.0, 2.0), Pair::new(1.0, 2.0));
+        assert_eq!(format!("{:?}", Pair::new(1.0, 2.0)), "[1.0, 2.0]");
     }
 
     #[test]
