@@ -796,18 +796,18 @@ impl<const N: usize> Taylor<N> {
             Some(left) => {
                 // Orders 0 and 1 apart as above (the first test is of order 2).
                 next(pd, 0);
-                // Whether the jet of order q is within the bounds, its coefficients of
-                // orders q − 1 and q weighted by `prev_pow` and `pow`: left^q and
-                // left^(q+1), as this code has always had them (docs/physics.md §13
-                // says m_{q−1} H^{q−1} and m_q H^q: one power of `left` apart).
+                // Whether the jet of order q is within the bounds: its last two terms
+                // at `left`, m_{q−1} left^{q−1} and m_q left^q (`prev_pow`, `pow`;
+                // docs/physics.md §13), as a full step's are. (Until 2026-12 one power
+                // of `left` too many: a test 1/left times too lenient, in seconds.)
                 let within = |pd: &Pending<N>, q: usize, prev_pow: f64, pow: f64| {
                     q < p
                         && norm(&pd.c, q - 1) * prev_pow <= bound_prev
                         && norm(&pd.c, q) * pow <= bound_last
                 };
                 next(pd, 1);
-                let prev_pow = left * left;
-                let mut left_pow = prev_pow * left;
+                let prev_pow = left;
+                let mut left_pow = left * left;
                 if within(pd, 2, prev_pow, left_pow) {
                     order = 2;
                 } else {
@@ -956,6 +956,38 @@ mod tests {
             assert!(max_err < 50.0 * rtol.max(1e-15), "rtol {rtol}: {max_err:e}");
             assert!(ig.stats.steps > 0 && ig.stats.rhs_evals >= ig.stats.steps);
         }
+    }
+
+    /// A restart's order (the lowest whose last two terms at the span are within a
+    /// full step's bounds) does not depend on the unit of time: the same oscillator in
+    /// seconds and in milliseconds over the same 1 ms span takes the same order and
+    /// lands on the same relative error, well within the tolerance.
+    #[test]
+    fn a_restart_order_does_not_depend_on_the_unit_of_time() {
+        let rtol = 1e-8;
+        let mut runs = Vec::new();
+        for (unit, span) in [(1.0, 1e-3), (1e-3, 1.0)] {
+            // ω = 40 rad/s in the unit of time: 40·unit per unit; ω·span = 0.04.
+            let w = 40.0 * unit;
+            let sc = Scales {
+                rtol,
+                nominal: [1e-3, 1e-3 * w],
+                relative: [0.0; 2],
+            };
+            let mut ig = Taylor::default();
+            let (mut t, mut y) = (0.0, [1e-3, 0.0]);
+            ig.integrate(&Oscillator(w), &mut t, &mut y, span, rtol, &sc, None)
+                .unwrap();
+            assert_eq!(t, span);
+            let err = (y[0] - 1e-3 * (w * span).cos()).abs() / 1e-3;
+            assert!(err <= rtol, "unit {unit}: relative error {err:e}");
+            runs.push((ig.order, err));
+        }
+        assert_eq!(runs[0].0, runs[1].0, "orders in s and in ms: {runs:?}");
+        assert!(
+            runs[0].0 < order_for(rtol) as u64,
+            "a short span needs a low order"
+        );
     }
 
     #[test]
