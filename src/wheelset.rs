@@ -230,12 +230,13 @@ impl Model for WheelsetBogie {
     #[inline(never)]
     fn output(&self, run: &Run, vr: u32) -> f64 {
         // The layer asks only for the generated OUTPUTS, each of which is a quantity.
-        quantity(vr).map_or(f64::NAN, |q| {
-            self.solver.output(&self.p, &self.d, || self.torque(run), q)
-        })
+        match quantity(vr) {
+            Some(q) => self.solver.output(&self.p, &self.d, || self.torque(run), q),
+            None => f64::NAN,
+        }
     }
 
-    #[inline]
+    #[inline(always)]
     fn do_step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure> {
         let torque = self.torque(run);
         if self.solver.answer(torque, run.rtol, run.time, t_end) {

@@ -493,7 +493,7 @@ impl Solve for ExactSolver {
 
     /// The common case of a run: the torque held, the companion waiting on it and the
     /// pending step answering this point. Nothing to compute.
-    #[inline]
+    #[inline(always)]
     fn answer(&mut self, torque: Torque, rtol: f64, t: f64, t_end: f64) -> bool {
         let waiting_on_this =
             matches!(self.fundamental_since, Some([_, m]) if m.to_bits() == torque.value.to_bits());

@@ -296,7 +296,7 @@ impl Solver {
     }
 
     /// See [`Solve::answer`].
-    #[inline]
+    #[inline(always)]
     pub fn answer(&mut self, torque: Torque, rtol: f64, t: f64, t_end: f64) -> bool {
         each!(self, s => s.answer(torque, rtol, t, t_end))
     }

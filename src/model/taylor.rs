@@ -525,6 +525,7 @@ impl<const N: usize> Taylor<N> {
 
     /// The pending step, if it answers the span `t ..= t_end` for a call with these
     /// inputs without a new step (what [`Taylor::integrate`] would then evaluate).
+    #[inline(always)]
     pub fn answering(&self, inputs: Option<[f64; 2]>, t: f64, t_end: f64) -> Option<&Pending<N>> {
         let pd = self.pending.as_ref()?;
         (same_key(inputs, self.inputs) && t >= pd.t0 && t_end <= pd.t0 + pd.h).then_some(pd)
