@@ -126,6 +126,12 @@ pub trait TaylorSystem<const N: usize> {
     fn sign_read(&self) -> Option<usize> {
         None
     }
+    /// A second sign the right-hand side reads, of the sum Σ w_i y_i of the components
+    /// with these weights (through `abs` of that sum): as for [`TaylorSystem::sign_read`],
+    /// a step does not run past its next zero.
+    fn sign_read_of_sum(&self) -> Option<[f64; N]> {
+        None
+    }
 }
 
 /// Error scales: component i is controlled relative to `nominal[i] + relative[i]·|y_i|`
@@ -838,20 +844,19 @@ impl<const N: usize> Taylor<N> {
         };
         let mut shortened = order < p || h < *last_h;
         if let Some(i) = sys.sign_read() {
-            let sign = sign(&pd.c[i][..=order]);
-            let at = |h: f64| horner(&pd.c[i], order, h) * sign;
-            if at(h) < 0.0 {
-                let (mut lo, mut hi) = (0.0, h);
-                for _ in 0..60 {
-                    let mid = 0.5 * (lo + hi);
-                    if at(mid) < 0.0 {
-                        hi = mid;
-                    } else {
-                        lo = mid;
-                    }
-                }
-                // Just past the zero: the next step starts on the new side.
-                h = hi;
+            if let Some(zero) = past_zero(&pd.c[i], order, h) {
+                h = zero;
+                shortened = true;
+            }
+        }
+        if let Some(w) = sys.sign_read_of_sum() {
+            // The sum's series, orders 0 ..= order.
+            let mut c = [0.0; LEN];
+            for (k, ck) in c.iter_mut().enumerate().take(order.min(LEN - 1) + 1) {
+                *ck = (0..N).map(|i| w[i] * pd.c[i][k]).sum();
+            }
+            if let Some(zero) = past_zero(&c, order, h) {
+                h = zero;
                 shortened = true;
             }
         }
@@ -862,6 +867,30 @@ impl<const N: usize> Taylor<N> {
         stats.steps += 1;
         (pd.order, pd.h) = (order, h);
         Ok(())
+    }
+}
+
+/// Where the series `c` (orders 0 ..= `order`) first crosses zero within (0, h], just
+/// past it (the next step starts on the new side), by bisection; `None` if it keeps the
+/// sign it starts with at h.
+#[inline(always)]
+fn past_zero(c: &[f64; LEN], order: usize, h: f64) -> Option<f64> {
+    let sign = sign(&c[..=order.min(LEN - 1)]);
+    let at = |h: f64| horner(c, order, h) * sign;
+    // A NaN at h is no crossing.
+    if at(h) < 0.0 {
+        let (mut lo, mut hi) = (0.0, h);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if at(mid) < 0.0 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Some(hi)
+    } else {
+        None
     }
 }
 
@@ -1154,6 +1183,52 @@ mod tests {
             .unwrap();
         assert!((y[0] + 0.7).abs() < 1e-14, "{}", y[0]);
         assert!(ig.stats.steps >= 2);
+    }
+
+    /// The sign of a sum of components read: a step stops at its zero too (the sum
+    /// y0 + y1 = 0.3 − t/2 crosses zero at t = 0.6, neither component alone; y2 = e^−t
+    /// keeps the full steps finite).
+    #[test]
+    fn a_step_stops_at_a_sign_change_of_a_sum_it_reads() {
+        struct DecaySum;
+        impl TaylorSystem<3> for DecaySum {
+            fn rhs<S: Scalar>(&self, _t: S, y: &[S; 3]) -> [S; 3] {
+                [S::cst(-1.0) + (y[0] + y[1]).abs() * 0.0, S::cst(0.5), -y[2]]
+            }
+            fn sign_read_of_sum(&self) -> Option<[f64; 3]> {
+                Some([1.0, 1.0, 0.0])
+            }
+        }
+        let mut ig = Taylor::default();
+        let (mut t, mut y) = (0.0, [1.3, -1.0, 1.0]);
+        // A first call under the key lands on its end; the next ones take full steps,
+        // whose starts the pending step shows.
+        let mut starts = Vec::new();
+        for i in 1..=100 {
+            let t_end = 0.01 * i as f64;
+            ig.integrate(
+                &DecaySum,
+                &mut t,
+                &mut y,
+                t_end,
+                1e-10,
+                &scales(),
+                Some([1.0, 0.0]),
+            )
+            .unwrap();
+            if let Some(pd) = &ig.pending {
+                starts.push(pd.t0);
+            }
+        }
+        assert!(
+            (y[0] - 0.3).abs() < 1e-14 && (y[1] + 0.5).abs() < 1e-14,
+            "{y:?}"
+        );
+        assert!(
+            starts.iter().any(|&t0| t0 > 0.6 && t0 - 0.6 < 1e-12),
+            "no step starts at the zero: {starts:?}"
+        );
+        assert!(ig.stats.rejected >= 1);
     }
 
     #[test]
