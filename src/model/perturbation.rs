@@ -1,8 +1,9 @@
 //! The first-order perturbation solution of the paper's §4–5, with its corrections,
-//! integrated as one augmented linear ODE system; and the same expansion about a
-//! fundamental motion corrected by the second-order eccentric force, which stays in phase
-//! through the resonance passage. Derivations: `docs/physics.md` §6 (the series) and §7
-//! (the corrected expansion).
+//! integrated as one augmented linear ODE system by the Taylor method ([`super::taylor`],
+//! as the exact solver; the tests integrate it by DOP853 too, `Dop853Oracle`, the
+//! independent check); and the same expansion about a fundamental motion corrected by
+//! the second-order eccentric force, which stays in phase through the resonance passage.
+//! Derivations: `docs/physics.md` §6 (the series) and §7 (the corrected expansion).
 //!
 //! In short: x = u0 + w and x1 = u10 + w1, where (u0, u10) is the zeroth order driven by
 //! the fundamental motion and w = ε u1 + δ u2, w1 = ε u11 + δ u12 are the first-order
@@ -27,7 +28,8 @@ use super::exact::{contact_force, held, moving, Motion, Outputs, X_SCALE};
 use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
 use super::solver::Solve;
-use dop853::{DenseStep, Dop853, IntegrationError, OdeSystem, Tolerance};
+use super::taylor::{Pending, Taylor, TaylorSystem};
+use dop853::{same_key, IntegrationError, Tolerance};
 use real_display::Short;
 
 /// Number of states of the augmented system.
@@ -192,22 +194,53 @@ pub struct Equations<'a> {
     pub torque: Torque,
 }
 
-impl OdeSystem<N> for Equations<'_> {
-    fn rhs(&self, t: f64, y: &[f64; N], dy: &mut [f64; N]) {
+impl Equations<'_> {
+    /// y' = f(t, y) on any [`Scalar`]: values (f64, for the output rates and the tests'
+    /// DOP853) and Taylor coefficients ([`super::series::Series`]) from one formula.
+    pub fn rhs_of<S: Scalar>(&self, t: S, y: &[S; N]) -> [S; N] {
         let sr = &self.series;
         let (p, d) = (sr.p, sr.d);
-        let (v, a, eccentric) = sr.common(self.torque.at(t), y);
+        let m = self.torque;
+        // As `Torque::at`, term by term: the same bits for f64.
+        let torque = if m.rate == 0.0 {
+            S::cst(m.value)
+        } else {
+            (t - m.t0) * m.rate + m.value
+        };
+        let (v, a, eccentric) = sr.common(torque, y);
         let u10d = y[U10D];
-        let drag_bogie = d.delta / p.r * u10d * u10d.abs();
-        let drag_wheel = d.delta / p.r * (d.omega2_sq / d.omega1_sq) * v * v.abs();
-        dy[U0] = y[U0D];
-        dy[U0D] = sr.omega_ratio_sq() * a - d.kappa * y[U0D] - d.omega_sq * y[U0];
-        dy[U10] = u10d;
-        dy[U10D] = d.kappa1 * y[U0D] + d.omega1_sq * y[U0];
-        dy[W] = y[WD];
-        dy[WD] = eccentric + drag_bogie + drag_wheel - d.kappa * y[WD] - d.omega_sq * y[W];
-        dy[W1] = y[W1D];
-        dy[W1D] = d.kappa1 * y[WD] + d.omega1_sq * y[W] - drag_bogie;
+        let drag_bogie = u10d * u10d.abs() * (d.delta / p.r);
+        let drag_wheel = v * v.abs() * (d.delta / p.r * (d.omega2_sq / d.omega1_sq));
+        [
+            y[U0D],
+            a * sr.omega_ratio_sq() - y[U0D] * d.kappa - y[U0] * d.omega_sq,
+            u10d,
+            y[U0D] * d.kappa1 + y[U0] * d.omega1_sq,
+            y[WD],
+            eccentric + drag_bogie + drag_wheel - y[WD] * d.kappa - y[W] * d.omega_sq,
+            y[W1D],
+            y[WD] * d.kappa1 + y[W] * d.omega1_sq - drag_bogie,
+        ]
+    }
+}
+
+impl TaylorSystem<N> for Equations<'_> {
+    fn rhs<S: Scalar>(&self, t: S, y: &[S; N]) -> [S; N] {
+        self.rhs_of(t, y)
+    }
+
+    /// The bogie's drag reads the sign of u10'.
+    fn sign_read(&self) -> Option<usize> {
+        Some(U10D)
+    }
+
+    /// The wheelset's drag (and the fundamental motion's) reads the sign of
+    /// v = u10' + μ2 u0'.
+    fn sign_read_of_sum(&self) -> Option<[f64; N]> {
+        let d = self.series.d;
+        let mut w = [0.0; N];
+        (w[U10D], w[U0D]) = (1.0, d.m2_eff / d.total_mass);
+        Some(w)
     }
 }
 
@@ -229,20 +262,20 @@ pub fn tolerance(p: &Params, d: &Derived, rtol: f64) -> Tolerance<N> {
 pub struct PerturbationSolver {
     /// The augmented state (layout in the module docs and the index constants).
     pub y: [f64; N],
-    /// Integrator memory (step size, counters).
-    pub integrator: Dop853,
+    /// Integrator memory (last step size, counters, the pending step).
+    pub integrator: Taylor<N>,
     /// Which expansion.
     pub expansion: Expansion,
     /// The held torque and tolerance of the last step, bit for bit (`None` after a
-    /// ramp): while the next step's are the same, DOP853 takes its full steps and the
-    /// kept one's dense output answers the communication points.
+    /// ramp): while the next step's are the same, the Taylor steps are the method's
+    /// full steps and the pending one's polynomial answers the communication points.
+    /// Set to `None` it makes the next step a restart.
     pub key: Option<[f64; 2]>,
-    /// The step kept with its dense output.
-    pub dense: Option<DenseStep<N>>,
     /// The time the state stands at (where the last advance ended).
     pub time: f64,
-    /// Whether the state is the kept step's interpolant at `time`, not yet evaluated
-    /// into `y` (a point the kept step answers costs nothing until an output is read).
+    /// Whether the state is the pending step's polynomial at `time`, not yet evaluated
+    /// into `y` (a point the pending step answers costs nothing until an output is
+    /// read).
     pub lazy: bool,
 }
 
@@ -258,10 +291,9 @@ impl PerturbationSolver {
         y[U10D] = init.v0;
         PerturbationSolver {
             y,
-            integrator: Dop853::default(),
+            integrator: Taylor::default(),
             expansion,
             key: None,
-            dense: None,
             time: 0.0,
             lazy: false,
         }
@@ -269,18 +301,25 @@ impl PerturbationSolver {
 
     /// The augmented state now.
     pub fn state(&self) -> [f64; N] {
-        match &self.dense {
-            Some(ds) if self.lazy => ds.at(self.time),
-            _ => self.y,
+        match self.lazy() {
+            Some((pd, tau)) => pd.at(tau),
+            None => self.y,
         }
     }
 
     /// Component `i` of the state now (bit for bit that of [`PerturbationSolver::state`]).
+    #[inline(always)]
     fn component(&self, i: usize) -> f64 {
-        match &self.dense {
-            Some(ds) if self.lazy => ds.component_at(i, self.time),
-            _ => self.y[i],
+        match self.lazy() {
+            Some((pd, tau)) => pd.component_at(i, tau),
+            None => self.y[i],
         }
+    }
+
+    /// The pending step and the time into it, while the state is lazy.
+    fn lazy(&self) -> Option<(&Pending<N>, f64)> {
+        let pd = self.integrator.pending.as_ref().filter(|_| self.lazy)?;
+        Some((pd, self.time - pd.t0))
     }
 
     fn series<'a>(&self, p: &'a Params, d: &'a Derived) -> Series<'a> {
@@ -289,6 +328,52 @@ impl PerturbationSolver {
             d,
             expansion: self.expansion,
         }
+    }
+
+    /// [`Solve::advance`] past its common case: the Taylor steps from `*t` to `t_end`,
+    /// out of line so that the common case stays a few comparisons.
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn step_to(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: Torque,
+        key: Option<[f64; 2]>,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        if !same_key(key, self.key) {
+            // A new input (or a restart asked for): from the state here, landing on
+            // the point (a master that changes the input every step pays for no step
+            // beyond it).
+            self.y = self.state();
+            self.integrator.inputs = None;
+        } else if self.lazy && !self.integrator.runs_out(key, *t, t_end) {
+            // The state now, unless the integrator goes on from the end of its pending
+            // step (and evaluates that itself).
+            self.y = self.state();
+        }
+        self.lazy = false;
+        self.key = key;
+        let eq = Equations {
+            series: self.series(p, d),
+            torque,
+        };
+        // Not lazily: `y` stands at the end of every step taken (one evaluation a
+        // Taylor step), where the master reads it and the next restart starts.
+        let r = self.integrator.integrate(
+            &eq,
+            t,
+            &mut self.y,
+            t_end,
+            rtol,
+            &tolerance(p, d, rtol),
+            key,
+        );
+        self.time = *t;
+        r
     }
 }
 
@@ -307,43 +392,20 @@ impl Solve for PerturbationSolver {
             *t = t_end;
             return Ok(());
         }
-        let key = torque.held_key(rtol);
-        let same = dop853::same_key(key, self.key);
-        self.y = self.state();
-        self.lazy = false;
-        self.key = key;
-        let eq = Equations {
-            series: self.series(p, d),
-            torque,
-        };
-        let tol = tolerance(p, d, rtol);
-        let r = if same {
-            self.integrator
-                .integrate_dense(&eq, t, &mut self.y, t_end, &tol, &mut self.dense)
-        } else {
-            // A new input restarts from the state here, landing on the point (a
-            // master that changes the input every step pays for no step beyond it).
-            self.dense = None;
-            self.integrator.integrate(&eq, t, &mut self.y, t_end, &tol)
-        };
-        self.time = *t;
-        r
+        // A held torque (and the tolerance) keys the pending Taylor step.
+        self.step_to(p, d, torque, torque.held_key(rtol), rtol, t, t_end)
     }
 
-    /// The kept dense step answers the point under the same held torque: nothing to
+    /// The pending step answers the point under the same held torque: nothing to
     /// compute until an output is read.
     #[inline]
     fn answer(&mut self, torque: Torque, rtol: f64, t: f64, t_end: f64) -> bool {
-        if !dop853::same_key(torque.held_key(rtol), self.key) {
-            return false;
+        let key = torque.held_key(rtol);
+        if same_key(key, self.key) && self.integrator.answering(key, t, t_end).is_some() {
+            (self.lazy, self.time) = (true, t_end);
+            return true;
         }
-        match &self.dense {
-            Some(ds) if t >= ds.t0 && t_end <= ds.t0 + ds.h => {
-                (self.lazy, self.time) = (true, t_end);
-                true
-            }
-            _ => false,
-        }
+        false
     }
 
     fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> Outputs {
@@ -358,13 +420,12 @@ impl Solve for PerturbationSolver {
     }
 
     fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
-        let mut dy = [0.0; N];
         let eq = Equations {
             series: self.series(p, d),
             torque,
         };
         let y = self.state();
-        eq.rhs(torque.t0, &y, &mut dy);
+        let dy = eq.rhs_of(torque.t0, &y);
         let m = Dual::new(torque.value, torque.rate);
         eq.series.outputs(m, &moving(&y, &dy)).derivatives()
     }
@@ -396,6 +457,92 @@ impl Solve for PerturbationSolver {
 mod tests {
     use super::*;
     use crate::model::exact::ExactSolver;
+    use dop853::{Dop853, OdeSystem};
+
+    impl OdeSystem<N> for Equations<'_> {
+        fn rhs(&self, t: f64, y: &[f64; N], dy: &mut [f64; N]) {
+            *dy = self.rhs_of(t, y);
+        }
+    }
+
+    /// The augmented system integrated by DOP853 instead: the tests' independent check
+    /// of the Taylor integrator (a different method on the same right-hand side).
+    struct Dop853Oracle {
+        /// The augmented state.
+        y: [f64; N],
+        /// Integrator memory.
+        integrator: Dop853,
+        /// Which expansion.
+        expansion: Expansion,
+    }
+
+    impl Dop853Oracle {
+        /// At the initial state, as [`PerturbationSolver::new`].
+        fn new(p: &Params, init: &Initial, expansion: Expansion) -> Self {
+            Dop853Oracle {
+                y: PerturbationSolver::new(p, init, expansion).y,
+                integrator: Dop853::default(),
+                expansion,
+            }
+        }
+
+        /// Advances from `t` to `t_end` (see [`Solve::advance`]).
+        fn advance(
+            &mut self,
+            p: &Params,
+            d: &Derived,
+            torque: f64,
+            rtol: f64,
+            t: &mut f64,
+            t_end: f64,
+        ) -> Result<(), IntegrationError> {
+            let eq = Equations {
+                series: Series {
+                    p,
+                    d,
+                    expansion: self.expansion,
+                },
+                torque: torque.into(),
+            };
+            self.integrator
+                .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
+        }
+    }
+
+    /// The Taylor integrator and DOP853, two methods on one right-hand side, agree
+    /// through the resonance passage of the default experiment (M = 1500 N m from
+    /// 1 m/s, 0–100 s, H = 5 ms) at rtol 1e-12, for both expansions: x = u0 + w, and
+    /// the bogie's kilometres u10 + w1.
+    #[test]
+    fn taylor_agrees_with_dop853_through_the_resonance() {
+        let p = Params::default();
+        let d = p.derived();
+        let init = Initial {
+            v0: 1.0,
+            x0: 0.0,
+            xdot0: 0.0,
+            phi0: 0.0,
+        };
+        let (torque, rtol, h, n) = (1500.0, 1e-12, 0.005, 20_000);
+        for expansion in [Expansion::FirstOrder, Expansion::Corrected] {
+            let mut a = PerturbationSolver::new(&p, &init, expansion);
+            let mut b = Dop853Oracle::new(&p, &init, expansion);
+            let (mut ta, mut tb) = (0.0, 0.0);
+            let (mut dx, mut dx1) = (0.0f64, 0.0f64);
+            for i in 1..=n {
+                let t_end = i as f64 * h;
+                a.advance(&p, &d, torque, rtol, &mut ta, t_end).unwrap();
+                b.advance(&p, &d, torque, rtol, &mut tb, t_end).unwrap();
+                assert_eq!((ta, tb), (t_end, t_end));
+                let (ya, yb) = (a.state(), b.y);
+                dx = dx.max((ya[U0] + ya[W] - yb[U0] - yb[W]).abs());
+                dx1 = dx1.max((ya[U10] + ya[W1] - yb[U10] - yb[W1]).abs());
+            }
+            eprintln!("{expansion:?}: max |dx| = {dx:e} m, max |dx1| = {dx1:e} m");
+            assert!(dx < 1e-12, "{expansion:?}: {dx:e}");
+            assert!(dx1 < 1e-9, "{expansion:?}: {dx1:e}");
+        }
+    }
 
     const RTOL: f64 = 1e-12;
 

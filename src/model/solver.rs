@@ -9,7 +9,7 @@ use super::params::{Derived, Initial, Params, Torque};
 use super::perturbation::{self, Expansion, PerturbationSolver};
 use super::steady::{self, SteadySolver};
 use super::taylor::Taylor;
-use dop853::{DenseStep, Dop853, IntegrationError};
+use dop853::{Dop853, IntegrationError};
 use real_display::Short;
 
 /// Which solution of the equations of motion to compute.
@@ -374,7 +374,8 @@ impl Solver {
     /// integrator's memory ([`Dop853::to_words`], [`Taylor::to_words`]); the exact
     /// solver's since when its companion has waited (a flag, then time and torque) and
     /// the time its state stands at and whether that state is the pending step's there;
-    /// the steady state's held torque and rate.
+    /// the perturbation solver's input key (a flag, then torque and tolerance), time and
+    /// lazy flag likewise; the steady state's held torque and rate.
     pub fn to_words(&self, out: &mut impl FnMut(u64)) {
         out(self.code());
         let ode = |y: &[f64], ig: [u64; 4], out: &mut dyn FnMut(u64)| {
@@ -394,14 +395,11 @@ impl Solver {
                 out(s.lazy as u64);
             }
             Solver::Perturbation(s) => {
-                ode(&s.y, s.integrator.to_words(), out);
+                s.y.iter().for_each(|x| out(x.to_bits()));
+                s.integrator.to_words(out);
                 out(s.key.is_some() as u64);
                 if let Some(k) = s.key {
                     k.iter().for_each(|x| out(x.to_bits()));
-                }
-                out(s.dense.is_some() as u64);
-                if let Some(ds) = &s.dense {
-                    ds.reals().for_each(|x| out(x.to_bits()));
                 }
                 out(s.time.to_bits());
                 out(s.lazy as u64);
@@ -520,18 +518,18 @@ impl Solver {
             SolverKind::Perturbation | SolverKind::PerturbationCorrected => {
                 let mut s = PerturbationSolver {
                     y: [0.0; perturbation::N],
-                    integrator: Dop853::default(),
+                    integrator: Taylor::default(),
                     expansion: if kind == SolverKind::Perturbation {
                         Expansion::FirstOrder
                     } else {
                         Expansion::Corrected
                     },
                     key: None,
-                    dense: None,
                     time: 0.0,
                     lazy: false,
                 };
-                s.integrator = ode(&mut s.y, next)?;
+                reals(&mut s.y, next)?;
+                s.integrator = Taylor::from_words(next, &invalid)?;
                 let flag = |w: u64, what: &str| match w {
                     0 => Ok(false),
                     1 => Ok(true),
@@ -542,36 +540,18 @@ impl Solver {
                     reals(&mut k, next)?;
                     s.key = Some(k);
                 }
-                if flag(next()?, "dense-step")? {
-                    let mut failed = None;
-                    let mut read = || match next() {
-                        Ok(w) => Some(f64::from_bits(w)),
-                        Err(e) => {
-                            failed = Some(e);
-                            None
-                        }
-                    };
-                    let ds = DenseStep::from_reals(&mut read);
-                    if let Some(e) = failed {
-                        return Err(e);
-                    }
-                    s.dense = Some(ds.ok_or_else(|| {
-                        invalid(
-                            "a dense step value is not finite or its length not positive".into(),
-                        )
-                    })?);
-                }
                 let mut time = [0.0; 1];
                 reals(&mut time, next)?;
                 s.time = time[0];
                 s.lazy = flag(next()?, "lazy-state")?;
                 let answered = s
-                    .dense
+                    .integrator
+                    .pending
                     .as_ref()
-                    .is_some_and(|ds| s.time >= ds.t0 && s.time <= ds.t0 + ds.h);
+                    .is_some_and(|pd| s.time >= pd.t0 && s.time <= pd.t0 + pd.h);
                 if s.lazy && !answered {
                     return Err(invalid(format!(
-                        "the state at t = {} is not the dense step's",
+                        "the state at t = {} is not the pending step's",
                         Short(s.time)
                     )));
                 }
