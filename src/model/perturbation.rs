@@ -27,8 +27,9 @@ use super::dual::{Dual, Scalar};
 use super::exact::{contact_force, held, moving, Motion, Outputs, X_SCALE};
 use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
+use super::series::{sign, LEN, RECIP};
 use super::solver::Solve;
-use super::taylor::{Pending, Taylor, TaylorSystem};
+use super::taylor::{Pair, Pending, Taylor, TaylorSystem, Work};
 use dop853::{same_key, IntegrationError, Tolerance};
 use real_display::Short;
 
@@ -222,6 +223,140 @@ impl Equations<'_> {
             y[WD] * d.kappa1 + y[W] * d.omega1_sq - drag_bogie,
         ]
     }
+
+    /// The hand-written jet of [`TaylorSystem::rhs_coefficient`], for one expansion
+    /// (`CORRECTED`: with g2), so that the first order's loop carries none of g2's sums.
+    ///
+    /// `work` keeps, interleaved, (u20', v), (j·θ_j, u20'²), (cos θ, sin θ) and, for g2,
+    /// (u20'·w2', u20'²·w2) for the wheel angle θ = u20/R, w2 = w1 + w; `work.held` the
+    /// signs of u10' and v (0: read from their series at every order, where order 0
+    /// is 0).
+    #[inline(always)]
+    fn jet<const CORRECTED: bool>(
+        &self,
+        t: f64,
+        y: &[[f64; LEN]; N],
+        k: usize,
+        work: &mut Work,
+    ) -> [f64; N] {
+        let sr = &self.series;
+        let (p, d) = (sr.p, sr.d);
+        // Every index below is at most k < LEN.
+        let k = k.min(LEN - 1);
+        let mu2 = d.m2_eff / d.total_mass;
+        let [x, jp, cs, ab] = &mut work.pairs;
+        let u20dk = y[U10D][k] + y[U0D][k];
+        let vk = y[U10D][k] + y[U0D][k] * mu2;
+        let w2 = |j: usize| y[W1][j] + y[W][j];
+        let w2d = |j: usize| y[W1D][j] + y[WD][j];
+        // j·θ_j: the factor of both sin/cos sums.
+        let jtk = k as f64 * (y[U10][k] + y[U0][k]) / p.r;
+        x[k] = Pair::new(u20dk, vk);
+        // (v², u10'², u20'² cos θ, [u20'·w2' cos θ, u20'²·w2 sin θ]) of order k.
+        let (v2k, u2k, pck, acbs) = if k == 0 {
+            let (sn, c) = libm::sincos((y[U10][0] + y[U0][0]) / p.r);
+            let pk = u20dk * u20dk;
+            jp[0] = Pair::new(jtk, pk);
+            cs[0] = Pair::new(c, sn);
+            // Order 0's signs hold for the step where they are not 0 (a step ends at a
+            // zero of either: `sign_read`, `sign_read_of_sum`).
+            let of = |a: f64| match a {
+                a if a > 0.0 => 1.0,
+                a if a < 0.0 => -1.0,
+                _ => 0.0,
+            };
+            work.held = [of(y[U10D][0]), of(vk), 0.0];
+            let (a, b) = (u20dk * w2d(0), pk * w2(0));
+            if CORRECTED {
+                ab[0] = Pair::new(a, b);
+            }
+            let u10d0 = y[U10D][0];
+            (vk * vk, u10d0 * u10d0, pk * c, [a * c, b * sn])
+        } else {
+            // The sums of order k over their inner terms j = 1 .. k−1, each in the
+            // order of j: (u20'², v²), (k sin_k, (u20'² cos)_k) with k sin_k =
+            // Σ j θ_j cos_{k−j}, k cos_k = −Σ j θ_j sin_{k−j}, u10'²; for g2
+            // (u20'·w2', u20'²·w2) and their products by (cos, sin).
+            let (mut sq, mut sp, mut dc, mut uu) = (Pair::default(), Pair::default(), 0.0, 0.0);
+            let (mut abk, mut abcs) = (Pair::default(), Pair::default());
+            let u10d = &y[U10D];
+            for j in 1..k {
+                let i = k - j;
+                sq = sq.mul_add(x[j], x[i]);
+                let [ci, si] = cs[i].get();
+                sp = sp.mul_add(jp[j], Pair::new(ci, ci));
+                dc += jp[j].get()[0] * si;
+                uu += u10d[j] * u10d[i];
+                if CORRECTED {
+                    let [u20dj, _] = x[j].get();
+                    let [_, pj] = jp[j].get();
+                    abk = abk.mul_add(Pair::new(u20dj, pj), Pair::new(w2d(i), w2(i)));
+                    abcs = abcs.mul_add(ab[j], cs[i]);
+                }
+            }
+            // The end terms: j = 0 and j = k (j θ_j vanishes at j = 0).
+            let ([u20d0, v0], [_, p0], [c0, s0]) = (x[0].get(), jp[0].get(), cs[0].get());
+            let ([s1, s2], [ds, e]) = (sq.get(), sp.get());
+            let pk = s1 + 2.0 * u20d0 * u20dk;
+            let v2k = s2 + 2.0 * v0 * vk;
+            let u2k = uu + 2.0 * u10d[0] * u10d[k];
+            let inv = RECIP[k];
+            let snk = (ds + jtk * c0) * inv;
+            let csk = -(dc + jtk * s0) * inv;
+            jp[k] = Pair::new(jtk, pk);
+            cs[k] = Pair::new(csk, snk);
+            let mut acbs = [0.0; 2];
+            if CORRECTED {
+                let [a, b] = abk.get();
+                let ak = a + u20d0 * w2d(k) + u20dk * w2d(0);
+                let bk = b + p0 * w2(k) + pk * w2(0);
+                ab[k] = Pair::new(ak, bk);
+                let ([a0, b0], [ac, bs]) = (ab[0].get(), abcs.get());
+                acbs = [ac + a0 * csk + ak * c0, bs + b0 * snk + bk * s0];
+            }
+            (v2k, u2k, e + p0 * csk + pk * c0, acbs)
+        };
+        // |a| = sign·a where the sign holds; else the sign of the series (its first
+        // nonzero coefficient), as `Series::abs`.
+        let [su, sv, _] = work.held;
+        let su = if su == 0.0 { sign(&y[U10D][..=k]) } else { su };
+        let sv = if sv == 0.0 {
+            let mut v = [0.0; LEN];
+            for (j, vj) in v.iter_mut().enumerate().take(k + 1) {
+                *vj = y[U10D][j] + y[U0D][j] * mu2;
+            }
+            sign(&v[..=k])
+        } else {
+            sv
+        };
+        let torque_term = match k {
+            0 => self.torque.at(t),
+            1 => self.torque.rate,
+            _ => 0.0,
+        };
+        let eps_r = d.epsilon / p.r;
+        let first = pck * eps_r;
+        let second = if CORRECTED {
+            (acbs[0] * 2.0 - acbs[1] / p.r) * eps_r
+        } else {
+            0.0
+        };
+        let acc = (torque_term / p.r - v2k * sv * p.c) / d.total_mass;
+        let a = acc + second * mu2;
+        let drag_bogie = u2k * su * (d.delta / p.r);
+        let drag_wheel = v2k * sv * (d.delta / p.r * (d.omega2_sq / d.omega1_sq));
+        let yk = |i: usize| y[i][k];
+        [
+            yk(U0D),
+            a * sr.omega_ratio_sq() - yk(U0D) * d.kappa - yk(U0) * d.omega_sq,
+            yk(U10D),
+            yk(U0D) * d.kappa1 + yk(U0) * d.omega1_sq,
+            yk(WD),
+            first + drag_bogie + drag_wheel - yk(WD) * d.kappa - yk(W) * d.omega_sq,
+            yk(W1D),
+            yk(WD) * d.kappa1 + yk(W) * d.omega1_sq - drag_bogie,
+        ]
+    }
 }
 
 impl TaylorSystem<N> for Equations<'_> {
@@ -241,6 +376,19 @@ impl TaylorSystem<N> for Equations<'_> {
         let mut w = [0.0; N];
         (w[U10D], w[U0D]) = (1.0, d.m2_eff / d.total_mass);
         Some(w)
+    }
+
+    /// The recurrences of [`Equations::rhs_of`], order k from orders 0 ..= k: products
+    /// by convolution, sin and cos of the wheel angle by their paired recurrence, the
+    /// drags v|v| and u10'|u10'| as sign × square, O(k) per order instead of the
+    /// generic default's re-evaluation on series (against which
+    /// `hand_written_jet_equals_the_generic_one` checks this).
+    #[inline(always)]
+    fn rhs_coefficient(&self, t: f64, y: &[[f64; LEN]; N], k: usize, work: &mut Work) -> [f64; N] {
+        match self.series.expansion {
+            Expansion::FirstOrder => self.jet::<false>(t, y, k, work),
+            Expansion::Corrected => self.jet::<true>(t, y, k, work),
+        }
     }
 }
 
@@ -541,6 +689,73 @@ mod tests {
             eprintln!("{expansion:?}: max |dx| = {dx:e} m, max |dx1| = {dx1:e} m");
             assert!(dx < 1e-12, "{expansion:?}: {dx:e}");
             assert!(dx1 < 1e-9, "{expansion:?}: {dx1:e}");
+        }
+    }
+
+    /// The hand-written jet gives the coefficients the generic right-hand side gives on
+    /// series, for both expansions, at states with u10' and v positive, negative and
+    /// zero (their series' first nonzero coefficients then of order 1 or 2), and under a
+    /// torque ramp, to every order.
+    #[test]
+    fn hand_written_jet_equals_the_generic_one() {
+        struct Generic<'a>(Equations<'a>);
+        impl TaylorSystem<N> for Generic<'_> {
+            fn rhs<S: Scalar>(&self, t: S, y: &[S; N]) -> [S; N] {
+                self.0.rhs_of(t, y)
+            }
+        }
+        let p = Params {
+            c: 30.0,
+            e: 2e-3,
+            ..Params::default()
+        };
+        let d = p.derived();
+        let states = [
+            [1.2e-3, -0.03, 3.0, 19.7, 2e-5, 1e-3, -3e-5, 4e-4],
+            [-2e-4, 0.05, -1.0, -4.0, -1e-5, -2e-3, 5e-6, 1e-3],
+            // u10' = 0 (and v = μ2 u0' > 0).
+            [1e-4, 0.02, 0.2, 0.0, 3e-6, 1e-4, 0.0, 0.0],
+            // u10' = v = 0.
+            [0.0, 0.0, 0.2, 0.0, 1e-6, 0.0, 2e-6, 0.0],
+        ];
+        for expansion in [Expansion::FirstOrder, Expansion::Corrected] {
+            for (n, y0) in states.iter().enumerate() {
+                let torque = Torque {
+                    value: 1500.0,
+                    rate: if n == 1 { 300.0 } else { 0.0 },
+                    t0: 0.5,
+                };
+                let series = Series {
+                    p: &p,
+                    d: &d,
+                    expansion,
+                };
+                let eq = Equations { series, torque };
+                let generic = Generic(Equations { series, torque });
+                let t = 0.7;
+                let mut ys = y0.map(|v| {
+                    let mut c = [0.0; LEN];
+                    c[0] = v;
+                    c
+                });
+                let mut work = Work::default();
+                for k in 0..16 {
+                    let a = eq.rhs_coefficient(t, &ys, k, &mut work);
+                    let b = generic.rhs_coefficient(t, &ys, k, &mut Work::default());
+                    for i in 0..N {
+                        let tol = 1e-13 * b[i].abs().max(1e-300) + 1e-300;
+                        assert!(
+                            (a[i] - b[i]).abs() <= tol,
+                            "{expansion:?} state {n} order {k} component {i}: {} vs {}",
+                            a[i],
+                            b[i]
+                        );
+                    }
+                    for i in 0..N {
+                        ys[i][k + 1] = b[i] / (k + 1) as f64;
+                    }
+                }
+            }
         }
     }
 
