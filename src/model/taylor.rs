@@ -850,10 +850,16 @@ impl<const N: usize> Taylor<N> {
             }
         }
         if let Some(w) = sys.sign_read_of_sum() {
-            // The sum's series, orders 0 ..= order.
+            // The sum's series, orders 0 ..= order (only the terms of nonzero weight:
+            // a sum of a few components costs no more than those).
             let mut c = [0.0; LEN];
-            for (k, ck) in c.iter_mut().enumerate().take(order.min(LEN - 1) + 1) {
-                *ck = (0..N).map(|i| w[i] * pd.c[i][k]).sum();
+            let n = order.min(LEN - 1) + 1;
+            for (wi, ci) in w.iter().zip(&pd.c) {
+                if *wi != 0.0 {
+                    for (s, cik) in c[..n].iter_mut().zip(&ci[..n]) {
+                        *s += wi * cik;
+                    }
+                }
             }
             if let Some(zero) = past_zero(&c, order, h) {
                 h = zero;
