@@ -193,6 +193,59 @@ pub struct Equations<'a> {
     pub series: Series<'a>,
     /// Driving torque over the step.
     pub torque: Torque,
+    /// The hand-written jet's constants.
+    factors: Factors,
+}
+
+/// The constants of the hand-written jet, computed once a call and held by value: the
+/// jet reads them at every order, and through `Series`' references the compiler could
+/// not keep them in registers (the parameters might alias the jet, for all it knows).
+/// Each as the generic formula computes it: the same bits.
+#[derive(Clone, Copy)]
+struct Factors {
+    r: f64,
+    c: f64,
+    total_mass: f64,
+    /// μ2 = m2*/(m1 + m2*).
+    mu2: f64,
+    /// ε/R.
+    eps_r: f64,
+    /// δ/R, the bogie's drag.
+    drag_bogie: f64,
+    /// δ/R (ω2/ω1)², the wheelset's drag.
+    drag_wheel: f64,
+    /// (ω/ω1)².
+    ratio: f64,
+    kappa: f64,
+    omega_sq: f64,
+    kappa1: f64,
+    omega1_sq: f64,
+}
+
+impl<'a> Equations<'a> {
+    /// The system of the formulas `series` under `torque`.
+    pub fn new(series: Series<'a>, torque: Torque) -> Self {
+        let (p, d) = (series.p, series.d);
+        let factors = Factors {
+            r: p.r,
+            c: p.c,
+            total_mass: d.total_mass,
+            mu2: d.m2_eff / d.total_mass,
+            eps_r: d.epsilon / p.r,
+            drag_bogie: d.delta / p.r,
+            drag_wheel: d.delta / p.r * (d.omega2_sq / d.omega1_sq),
+            ratio: series.omega_ratio_sq(),
+            kappa: d.kappa,
+            omega_sq: d.omega_sq,
+            kappa1: d.kappa1,
+            omega1_sq: d.omega1_sq,
+        };
+        Equations {
+            series,
+            torque,
+            factors,
+        }
+    }
 }
 
 impl Equations<'_> {
@@ -239,22 +292,21 @@ impl Equations<'_> {
         k: usize,
         work: &mut Work,
     ) -> [f64; N] {
-        let sr = &self.series;
-        let (p, d) = (sr.p, sr.d);
+        let f = &self.factors;
         // Every index below is at most k < LEN.
         let k = k.min(LEN - 1);
-        let mu2 = d.m2_eff / d.total_mass;
+        let mu2 = f.mu2;
         let [x, jp, cs, ab] = &mut work.pairs;
         let u20dk = y[U10D][k] + y[U0D][k];
         let vk = y[U10D][k] + y[U0D][k] * mu2;
         let w2 = |j: usize| y[W1][j] + y[W][j];
         let w2d = |j: usize| y[W1D][j] + y[WD][j];
         // j·θ_j: the factor of both sin/cos sums.
-        let jtk = k as f64 * (y[U10][k] + y[U0][k]) / p.r;
+        let jtk = k as f64 * (y[U10][k] + y[U0][k]) / f.r;
         x[k] = Pair::new(u20dk, vk);
         // (v², u10'², u20'² cos θ, [u20'·w2' cos θ, u20'²·w2 sin θ]) of order k.
         let (v2k, u2k, pck, acbs) = if k == 0 {
-            let (sn, c) = libm::sincos((y[U10][0] + y[U0][0]) / p.r);
+            let (sn, c) = libm::sincos((y[U10][0] + y[U0][0]) / f.r);
             let pk = u20dk * u20dk;
             jp[0] = Pair::new(jtk, pk);
             cs[0] = Pair::new(c, sn);
@@ -334,27 +386,27 @@ impl Equations<'_> {
             1 => self.torque.rate,
             _ => 0.0,
         };
-        let eps_r = d.epsilon / p.r;
+        let eps_r = f.eps_r;
         let first = pck * eps_r;
         let second = if CORRECTED {
-            (acbs[0] * 2.0 - acbs[1] / p.r) * eps_r
+            (acbs[0] * 2.0 - acbs[1] / f.r) * eps_r
         } else {
             0.0
         };
-        let acc = (torque_term / p.r - v2k * sv * p.c) / d.total_mass;
+        let acc = (torque_term / f.r - v2k * sv * f.c) / f.total_mass;
         let a = acc + second * mu2;
-        let drag_bogie = u2k * su * (d.delta / p.r);
-        let drag_wheel = v2k * sv * (d.delta / p.r * (d.omega2_sq / d.omega1_sq));
+        let drag_bogie = u2k * su * f.drag_bogie;
+        let drag_wheel = v2k * sv * f.drag_wheel;
         let yk = |i: usize| y[i][k];
         [
             yk(U0D),
-            a * sr.omega_ratio_sq() - yk(U0D) * d.kappa - yk(U0) * d.omega_sq,
+            a * f.ratio - yk(U0D) * f.kappa - yk(U0) * f.omega_sq,
             yk(U10D),
-            yk(U0D) * d.kappa1 + yk(U0) * d.omega1_sq,
+            yk(U0D) * f.kappa1 + yk(U0) * f.omega1_sq,
             yk(WD),
-            first + drag_bogie + drag_wheel - yk(WD) * d.kappa - yk(W) * d.omega_sq,
+            first + drag_bogie + drag_wheel - yk(WD) * f.kappa - yk(W) * f.omega_sq,
             yk(W1D),
-            yk(WD) * d.kappa1 + yk(W) * d.omega1_sq - drag_bogie,
+            yk(WD) * f.kappa1 + yk(W) * f.omega1_sq - drag_bogie,
         ]
     }
 }
@@ -505,10 +557,7 @@ impl PerturbationSolver {
         }
         self.lazy = false;
         self.key = key;
-        let eq = Equations {
-            series: self.series(p, d),
-            torque,
-        };
+        let eq = Equations::new(self.series(p, d), torque);
         // Not lazily: `y` stands at the end of every step taken (one evaluation a
         // Taylor step), where the master reads it and the next restart starts.
         let r = self.integrator.integrate(
@@ -568,10 +617,7 @@ impl Solve for PerturbationSolver {
     }
 
     fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
-        let eq = Equations {
-            series: self.series(p, d),
-            torque,
-        };
+        let eq = Equations::new(self.series(p, d), torque);
         let y = self.state();
         let dy = eq.rhs_of(torque.t0, &y);
         let m = Dual::new(torque.value, torque.rate);
@@ -644,14 +690,12 @@ mod tests {
             t: &mut f64,
             t_end: f64,
         ) -> Result<(), IntegrationError> {
-            let eq = Equations {
-                series: Series {
-                    p,
-                    d,
-                    expansion: self.expansion,
-                },
-                torque: torque.into(),
+            let series = Series {
+                p,
+                d,
+                expansion: self.expansion,
             };
+            let eq = Equations::new(series, torque.into());
             self.integrator
                 .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
         }
@@ -730,8 +774,8 @@ mod tests {
                     d: &d,
                     expansion,
                 };
-                let eq = Equations { series, torque };
-                let generic = Generic(Equations { series, torque });
+                let eq = Equations::new(series, torque);
+                let generic = Generic(Equations::new(series, torque));
                 let t = 0.7;
                 let mut ys = y0.map(|v| {
                     let mut c = [0.0; LEN];
