@@ -424,9 +424,8 @@ impl TaylorSystem<N> for Equations<'_> {
     /// The wheelset's drag (and the fundamental motion's) reads the sign of
     /// v = u10' + μ2 u0'.
     fn sign_read_of_sum(&self) -> Option<[f64; N]> {
-        let d = self.series.d;
         let mut w = [0.0; N];
-        (w[U10D], w[U0D]) = (1.0, d.m2_eff / d.total_mass);
+        (w[U10D], w[U0D]) = (1.0, self.factors.mu2);
         Some(w)
     }
 

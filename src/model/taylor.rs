@@ -733,7 +733,7 @@ impl<const N: usize> Taylor<N> {
     /// bounds of a full step (then the step is `left`); else the order is the
     /// Jorba–Zou order p for `rtol` and the step ρ e^{−2−0.7/(p−1)}, ρ the radius the
     /// last two coefficients give. Either way the step ends at the next zero of the
-    /// component whose sign the system reads.
+    /// component, and of the sum of components, whose signs the system reads.
     #[allow(clippy::too_many_arguments)]
     fn step<Sys: TaylorSystem<N>>(
         last_h: &mut f64,
