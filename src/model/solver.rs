@@ -617,6 +617,49 @@ mod tests {
         assert!(read(&[9]).unwrap_err().contains("solver state code 9"));
     }
 
+    /// A perturbation solver's state the pending Taylor step answers (lazy) reads back
+    /// as itself and goes on bit for bit as the original; a lazy flag whose time the
+    /// pending step does not answer is refused.
+    #[test]
+    fn a_lazy_perturbation_state_round_trips_and_continues_bit_for_bit() {
+        let p = Params::default();
+        let d = p.derived();
+        let init = Initial {
+            v0: 5.0,
+            x0: 1e-4,
+            xdot0: 0.0,
+            phi0: 0.2,
+        };
+        for kind in [SolverKind::Perturbation, SolverKind::PerturbationCorrected] {
+            let mut s = Solver::new(kind, &p, &init, 1500.0);
+            let mut t = 0.0;
+            for t_end in [0.5, 0.505, 0.51] {
+                s.advance(&p, &d, 1500.0, 1e-8, &mut t, t_end).unwrap();
+            }
+            let Solver::Perturbation(ps) = &s else {
+                panic!("{kind:?}")
+            };
+            assert!(ps.lazy, "{kind:?}: the last point is answered lazily");
+            let w = words(&s);
+            let mut back = read(&w).unwrap();
+            assert_eq!(back, s, "{kind:?}");
+            let (mut ta, mut tb) = (t, t);
+            for i in 1..=40 {
+                let t_end = 0.51 + 0.005 * i as f64;
+                s.advance(&p, &d, 1500.0, 1e-8, &mut ta, t_end).unwrap();
+                back.advance(&p, &d, 1500.0, 1e-8, &mut tb, t_end).unwrap();
+                let (a, b) = (s.outputs(&p, &d, 1500.0), back.outputs(&p, &d, 1500.0));
+                assert_eq!(a.motion.x.to_bits(), b.motion.x.to_bits(), "{kind:?}");
+                assert_eq!(a.motion.f.to_bits(), b.motion.f.to_bits(), "{kind:?}");
+            }
+            // The time is the second word from the end, the lazy flag the last.
+            let mut bad = w.clone();
+            let n = bad.len();
+            bad[n - 2] = 1e3f64.to_bits();
+            assert!(read(&bad).unwrap_err().contains("pending step"), "{kind:?}");
+        }
+    }
+
     /// Every output read alone ([`Solver::output`], what the FMU serves) is bit for bit
     /// its value among all outputs ([`Solver::outputs`]), for every solver, the exact
     /// solver's creep variant included, at a point a pending step answers (lazy state)
