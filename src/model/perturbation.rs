@@ -1,8 +1,9 @@
 //! The first-order perturbation solution of the paper's §4–5, with its corrections,
-//! integrated as one augmented linear ODE system; and the same expansion about a
-//! fundamental motion corrected by the second-order eccentric force, which stays in phase
-//! through the resonance passage. Derivations: `docs/physics.md` §6 (the series) and §7
-//! (the corrected expansion).
+//! integrated as one augmented linear ODE system by the Taylor method ([`super::taylor`],
+//! as the exact solver; the tests integrate it by DOP853 too, `Dop853Oracle`, the
+//! independent check); and the same expansion about a fundamental motion corrected by
+//! the second-order eccentric force, which stays in phase through the resonance passage.
+//! Derivations: `docs/physics.md` §6 (the series) and §7 (the corrected expansion).
 //!
 //! In short: x = u0 + w and x1 = u10 + w1, where (u0, u10) is the zeroth order driven by
 //! the fundamental motion and w = ε u1 + δ u2, w1 = ε u11 + δ u12 are the first-order
@@ -26,8 +27,10 @@ use super::dual::{Dual, Scalar};
 use super::exact::{contact_force, held, moving, Motion, Outputs, X_SCALE};
 use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
+use super::series::{sign, LEN, RECIP};
 use super::solver::Solve;
-use dop853::{DenseStep, Dop853, IntegrationError, OdeSystem, Tolerance};
+use super::taylor::{Pair, Pending, Taylor, TaylorSystem, Work};
+use dop853::{same_key, IntegrationError, Tolerance};
 use real_display::Short;
 
 /// Number of states of the augmented system.
@@ -190,24 +193,253 @@ pub struct Equations<'a> {
     pub series: Series<'a>,
     /// Driving torque over the step.
     pub torque: Torque,
+    /// The hand-written jet's constants.
+    factors: Factors,
 }
 
-impl OdeSystem<N> for Equations<'_> {
-    fn rhs(&self, t: f64, y: &[f64; N], dy: &mut [f64; N]) {
+/// The constants of the hand-written jet, computed once a call and held by value: the
+/// jet reads them at every order, and through `Series`' references the compiler could
+/// not keep them in registers (the parameters might alias the jet, for all it knows).
+/// Each as the generic formula computes it: the same bits.
+#[derive(Clone, Copy)]
+struct Factors {
+    r: f64,
+    c: f64,
+    total_mass: f64,
+    /// μ2 = m2*/(m1 + m2*).
+    mu2: f64,
+    /// ε/R.
+    eps_r: f64,
+    /// δ/R, the bogie's drag.
+    drag_bogie: f64,
+    /// δ/R (ω2/ω1)², the wheelset's drag.
+    drag_wheel: f64,
+    /// (ω/ω1)².
+    ratio: f64,
+    kappa: f64,
+    omega_sq: f64,
+    kappa1: f64,
+    omega1_sq: f64,
+}
+
+impl<'a> Equations<'a> {
+    /// The system of the formulas `series` under `torque`.
+    pub fn new(series: Series<'a>, torque: Torque) -> Self {
+        let (p, d) = (series.p, series.d);
+        let factors = Factors {
+            r: p.r,
+            c: p.c,
+            total_mass: d.total_mass,
+            mu2: d.m2_eff / d.total_mass,
+            eps_r: d.epsilon / p.r,
+            drag_bogie: d.delta / p.r,
+            drag_wheel: d.delta / p.r * (d.omega2_sq / d.omega1_sq),
+            ratio: series.omega_ratio_sq(),
+            kappa: d.kappa,
+            omega_sq: d.omega_sq,
+            kappa1: d.kappa1,
+            omega1_sq: d.omega1_sq,
+        };
+        Equations {
+            series,
+            torque,
+            factors,
+        }
+    }
+}
+
+impl Equations<'_> {
+    /// y' = f(t, y) on any [`Scalar`]: values (f64, for the output rates and the tests'
+    /// DOP853) and Taylor coefficients ([`super::series::Series`]) from one formula.
+    pub fn rhs_of<S: Scalar>(&self, t: S, y: &[S; N]) -> [S; N] {
         let sr = &self.series;
         let (p, d) = (sr.p, sr.d);
-        let (v, a, eccentric) = sr.common(self.torque.at(t), y);
+        let m = self.torque;
+        // As `Torque::at`, term by term: the same bits for f64.
+        let torque = if m.rate == 0.0 {
+            S::cst(m.value)
+        } else {
+            (t - m.t0) * m.rate + m.value
+        };
+        let (v, a, eccentric) = sr.common(torque, y);
         let u10d = y[U10D];
-        let drag_bogie = d.delta / p.r * u10d * u10d.abs();
-        let drag_wheel = d.delta / p.r * (d.omega2_sq / d.omega1_sq) * v * v.abs();
-        dy[U0] = y[U0D];
-        dy[U0D] = sr.omega_ratio_sq() * a - d.kappa * y[U0D] - d.omega_sq * y[U0];
-        dy[U10] = u10d;
-        dy[U10D] = d.kappa1 * y[U0D] + d.omega1_sq * y[U0];
-        dy[W] = y[WD];
-        dy[WD] = eccentric + drag_bogie + drag_wheel - d.kappa * y[WD] - d.omega_sq * y[W];
-        dy[W1] = y[W1D];
-        dy[W1D] = d.kappa1 * y[WD] + d.omega1_sq * y[W] - drag_bogie;
+        let drag_bogie = u10d * u10d.abs() * (d.delta / p.r);
+        let drag_wheel = v * v.abs() * (d.delta / p.r * (d.omega2_sq / d.omega1_sq));
+        [
+            y[U0D],
+            a * sr.omega_ratio_sq() - y[U0D] * d.kappa - y[U0] * d.omega_sq,
+            u10d,
+            y[U0D] * d.kappa1 + y[U0] * d.omega1_sq,
+            y[WD],
+            eccentric + drag_bogie + drag_wheel - y[WD] * d.kappa - y[W] * d.omega_sq,
+            y[W1D],
+            y[WD] * d.kappa1 + y[W] * d.omega1_sq - drag_bogie,
+        ]
+    }
+
+    /// The hand-written jet of [`TaylorSystem::rhs_coefficient`], for one expansion
+    /// (`CORRECTED`: with g2), so that the first order's loop carries none of g2's sums.
+    ///
+    /// `work` keeps, interleaved, (u20', v), (j·θ_j, u20'²), (cos θ, sin θ) and, for g2,
+    /// (u20'·w2', u20'²·w2) for the wheel angle θ = u20/R, w2 = w1 + w; `work.held` the
+    /// signs of u10' and v (0: read from their series at every order, where order 0
+    /// is 0).
+    #[inline(always)]
+    fn jet<const CORRECTED: bool>(
+        &self,
+        t: f64,
+        y: &[[f64; LEN]; N],
+        k: usize,
+        work: &mut Work,
+    ) -> [f64; N] {
+        let f = &self.factors;
+        // Every index below is at most k < LEN.
+        let k = k.min(LEN - 1);
+        let mu2 = f.mu2;
+        let [x, jp, cs, ab] = &mut work.pairs;
+        let u20dk = y[U10D][k] + y[U0D][k];
+        let vk = y[U10D][k] + y[U0D][k] * mu2;
+        let w2 = |j: usize| y[W1][j] + y[W][j];
+        let w2d = |j: usize| y[W1D][j] + y[WD][j];
+        // j·θ_j: the factor of both sin/cos sums.
+        let jtk = k as f64 * (y[U10][k] + y[U0][k]) / f.r;
+        x[k] = Pair::new(u20dk, vk);
+        // (v², u10'², u20'² cos θ, [u20'·w2' cos θ, u20'²·w2 sin θ]) of order k.
+        let (v2k, u2k, pck, acbs) = if k == 0 {
+            let (sn, c) = libm::sincos((y[U10][0] + y[U0][0]) / f.r);
+            let pk = u20dk * u20dk;
+            jp[0] = Pair::new(jtk, pk);
+            cs[0] = Pair::new(c, sn);
+            // Order 0's signs hold for the step where they are not 0 (a step ends at a
+            // zero of either: `sign_read`, `sign_read_of_sum`).
+            let of = |a: f64| match a {
+                a if a > 0.0 => 1.0,
+                a if a < 0.0 => -1.0,
+                _ => 0.0,
+            };
+            work.held = [of(y[U10D][0]), of(vk), 0.0];
+            let (a, b) = (u20dk * w2d(0), pk * w2(0));
+            if CORRECTED {
+                ab[0] = Pair::new(a, b);
+            }
+            let u10d0 = y[U10D][0];
+            (vk * vk, u10d0 * u10d0, pk * c, [a * c, b * sn])
+        } else {
+            // The sums of order k over their inner terms j = 1 .. k−1, each in the
+            // order of j: (u20'², v²), (k sin_k, (u20'² cos)_k) with k sin_k =
+            // Σ j θ_j cos_{k−j}, k cos_k = −Σ j θ_j sin_{k−j}, u10'²; for g2
+            // (u20'·w2', u20'²·w2) and their products by (cos, sin).
+            let (mut sq, mut sp, mut dc, mut uu) = (Pair::default(), Pair::default(), 0.0, 0.0);
+            let (mut abk, mut abcs) = (Pair::default(), Pair::default());
+            let u10d = &y[U10D];
+            for j in 1..k {
+                let i = k - j;
+                sq = sq.mul_add(x[j], x[i]);
+                let [ci, si] = cs[i].get();
+                sp = sp.mul_add(jp[j], Pair::new(ci, ci));
+                dc += jp[j].get()[0] * si;
+                uu += u10d[j] * u10d[i];
+                if CORRECTED {
+                    let [u20dj, _] = x[j].get();
+                    let [_, pj] = jp[j].get();
+                    abk = abk.mul_add(Pair::new(u20dj, pj), Pair::new(w2d(i), w2(i)));
+                    abcs = abcs.mul_add(ab[j], cs[i]);
+                }
+            }
+            // The end terms: j = 0 and j = k (j θ_j vanishes at j = 0).
+            let ([u20d0, v0], [_, p0], [c0, s0]) = (x[0].get(), jp[0].get(), cs[0].get());
+            let ([s1, s2], [ds, e]) = (sq.get(), sp.get());
+            let pk = s1 + 2.0 * u20d0 * u20dk;
+            let v2k = s2 + 2.0 * v0 * vk;
+            let u2k = uu + 2.0 * u10d[0] * u10d[k];
+            let inv = RECIP[k];
+            let snk = (ds + jtk * c0) * inv;
+            let csk = -(dc + jtk * s0) * inv;
+            jp[k] = Pair::new(jtk, pk);
+            cs[k] = Pair::new(csk, snk);
+            let mut acbs = [0.0; 2];
+            if CORRECTED {
+                let [a, b] = abk.get();
+                let ak = a + u20d0 * w2d(k) + u20dk * w2d(0);
+                let bk = b + p0 * w2(k) + pk * w2(0);
+                ab[k] = Pair::new(ak, bk);
+                let ([a0, b0], [ac, bs]) = (ab[0].get(), abcs.get());
+                acbs = [ac + a0 * csk + ak * c0, bs + b0 * snk + bk * s0];
+            }
+            (v2k, u2k, e + p0 * csk + pk * c0, acbs)
+        };
+        // |a| = sign·a where the sign holds; else the sign of the series (its first
+        // nonzero coefficient), as `Series::abs`.
+        let [su, sv, _] = work.held;
+        let su = if su == 0.0 { sign(&y[U10D][..=k]) } else { su };
+        let sv = if sv == 0.0 {
+            let mut v = [0.0; LEN];
+            for (j, vj) in v.iter_mut().enumerate().take(k + 1) {
+                *vj = y[U10D][j] + y[U0D][j] * mu2;
+            }
+            sign(&v[..=k])
+        } else {
+            sv
+        };
+        let torque_term = match k {
+            0 => self.torque.at(t),
+            1 => self.torque.rate,
+            _ => 0.0,
+        };
+        let eps_r = f.eps_r;
+        let first = pck * eps_r;
+        let second = if CORRECTED {
+            (acbs[0] * 2.0 - acbs[1] / f.r) * eps_r
+        } else {
+            0.0
+        };
+        let acc = (torque_term / f.r - v2k * sv * f.c) / f.total_mass;
+        let a = acc + second * mu2;
+        let drag_bogie = u2k * su * f.drag_bogie;
+        let drag_wheel = v2k * sv * f.drag_wheel;
+        let yk = |i: usize| y[i][k];
+        [
+            yk(U0D),
+            a * f.ratio - yk(U0D) * f.kappa - yk(U0) * f.omega_sq,
+            yk(U10D),
+            yk(U0D) * f.kappa1 + yk(U0) * f.omega1_sq,
+            yk(WD),
+            first + drag_bogie + drag_wheel - yk(WD) * f.kappa - yk(W) * f.omega_sq,
+            yk(W1D),
+            yk(WD) * f.kappa1 + yk(W) * f.omega1_sq - drag_bogie,
+        ]
+    }
+}
+
+impl TaylorSystem<N> for Equations<'_> {
+    fn rhs<S: Scalar>(&self, t: S, y: &[S; N]) -> [S; N] {
+        self.rhs_of(t, y)
+    }
+
+    /// The bogie's drag reads the sign of u10'.
+    fn sign_read(&self) -> Option<usize> {
+        Some(U10D)
+    }
+
+    /// The wheelset's drag (and the fundamental motion's) reads the sign of
+    /// v = u10' + μ2 u0'.
+    fn sign_read_of_sum(&self) -> Option<[f64; N]> {
+        let mut w = [0.0; N];
+        (w[U10D], w[U0D]) = (1.0, self.factors.mu2);
+        Some(w)
+    }
+
+    /// The recurrences of [`Equations::rhs_of`], order k from orders 0 ..= k: products
+    /// by convolution, sin and cos of the wheel angle by their paired recurrence, the
+    /// drags v|v| and u10'|u10'| as sign × square, O(k) per order instead of the
+    /// generic default's re-evaluation on series (against which
+    /// `hand_written_jet_equals_the_generic_one` checks this).
+    #[inline(always)]
+    fn rhs_coefficient(&self, t: f64, y: &[[f64; LEN]; N], k: usize, work: &mut Work) -> [f64; N] {
+        match self.series.expansion {
+            Expansion::FirstOrder => self.jet::<false>(t, y, k, work),
+            Expansion::Corrected => self.jet::<true>(t, y, k, work),
+        }
     }
 }
 
@@ -229,20 +461,20 @@ pub fn tolerance(p: &Params, d: &Derived, rtol: f64) -> Tolerance<N> {
 pub struct PerturbationSolver {
     /// The augmented state (layout in the module docs and the index constants).
     pub y: [f64; N],
-    /// Integrator memory (step size, counters).
-    pub integrator: Dop853,
+    /// Integrator memory (last step size, counters, the pending step).
+    pub integrator: Taylor<N>,
     /// Which expansion.
     pub expansion: Expansion,
     /// The held torque and tolerance of the last step, bit for bit (`None` after a
-    /// ramp): while the next step's are the same, DOP853 takes its full steps and the
-    /// kept one's dense output answers the communication points.
+    /// ramp): while the next step's are the same, the Taylor steps are the method's
+    /// full steps and the pending one's polynomial answers the communication points.
+    /// Set to `None` it makes the next step a restart.
     pub key: Option<[f64; 2]>,
-    /// The step kept with its dense output.
-    pub dense: Option<DenseStep<N>>,
     /// The time the state stands at (where the last advance ended).
     pub time: f64,
-    /// Whether the state is the kept step's interpolant at `time`, not yet evaluated
-    /// into `y` (a point the kept step answers costs nothing until an output is read).
+    /// Whether the state is the pending step's polynomial at `time`, not yet evaluated
+    /// into `y` (a point the pending step answers costs nothing until an output is
+    /// read).
     pub lazy: bool,
 }
 
@@ -258,10 +490,9 @@ impl PerturbationSolver {
         y[U10D] = init.v0;
         PerturbationSolver {
             y,
-            integrator: Dop853::default(),
+            integrator: Taylor::default(),
             expansion,
             key: None,
-            dense: None,
             time: 0.0,
             lazy: false,
         }
@@ -269,18 +500,25 @@ impl PerturbationSolver {
 
     /// The augmented state now.
     pub fn state(&self) -> [f64; N] {
-        match &self.dense {
-            Some(ds) if self.lazy => ds.at(self.time),
-            _ => self.y,
+        match self.lazy() {
+            Some((pd, tau)) => pd.at(tau),
+            None => self.y,
         }
     }
 
     /// Component `i` of the state now (bit for bit that of [`PerturbationSolver::state`]).
+    #[inline(always)]
     fn component(&self, i: usize) -> f64 {
-        match &self.dense {
-            Some(ds) if self.lazy => ds.component_at(i, self.time),
-            _ => self.y[i],
+        match self.lazy() {
+            Some((pd, tau)) => pd.component_at(i, tau),
+            None => self.y[i],
         }
+    }
+
+    /// The pending step and the time into it, while the state is lazy.
+    fn lazy(&self) -> Option<(&Pending<N>, f64)> {
+        let pd = self.integrator.pending.as_ref().filter(|_| self.lazy)?;
+        Some((pd, self.time - pd.t0))
     }
 
     fn series<'a>(&self, p: &'a Params, d: &'a Derived) -> Series<'a> {
@@ -289,6 +527,49 @@ impl PerturbationSolver {
             d,
             expansion: self.expansion,
         }
+    }
+
+    /// [`Solve::advance`] past its common case: the Taylor steps from `*t` to `t_end`,
+    /// out of line so that the common case stays a few comparisons.
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn step_to(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: Torque,
+        key: Option<[f64; 2]>,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        if !same_key(key, self.key) {
+            // A new input (or a restart asked for): from the state here, landing on
+            // the point (a master that changes the input every step pays for no step
+            // beyond it).
+            self.y = self.state();
+            self.integrator.inputs = None;
+        } else if self.lazy && !self.integrator.runs_out(key, *t, t_end) {
+            // The state now, unless the integrator goes on from the end of its pending
+            // step (and evaluates that itself).
+            self.y = self.state();
+        }
+        self.lazy = false;
+        self.key = key;
+        let eq = Equations::new(self.series(p, d), torque);
+        // Not lazily: `y` stands at the end of every step taken (one evaluation a
+        // Taylor step), where the master reads it and the next restart starts.
+        let r = self.integrator.integrate(
+            &eq,
+            t,
+            &mut self.y,
+            t_end,
+            rtol,
+            &tolerance(p, d, rtol),
+            key,
+        );
+        self.time = *t;
+        r
     }
 }
 
@@ -307,43 +588,20 @@ impl Solve for PerturbationSolver {
             *t = t_end;
             return Ok(());
         }
-        let key = torque.held_key(rtol);
-        let same = dop853::same_key(key, self.key);
-        self.y = self.state();
-        self.lazy = false;
-        self.key = key;
-        let eq = Equations {
-            series: self.series(p, d),
-            torque,
-        };
-        let tol = tolerance(p, d, rtol);
-        let r = if same {
-            self.integrator
-                .integrate_dense(&eq, t, &mut self.y, t_end, &tol, &mut self.dense)
-        } else {
-            // A new input restarts from the state here, landing on the point (a
-            // master that changes the input every step pays for no step beyond it).
-            self.dense = None;
-            self.integrator.integrate(&eq, t, &mut self.y, t_end, &tol)
-        };
-        self.time = *t;
-        r
+        // A held torque (and the tolerance) keys the pending Taylor step.
+        self.step_to(p, d, torque, torque.held_key(rtol), rtol, t, t_end)
     }
 
-    /// The kept dense step answers the point under the same held torque: nothing to
+    /// The pending step answers the point under the same held torque: nothing to
     /// compute until an output is read.
     #[inline]
     fn answer(&mut self, torque: Torque, rtol: f64, t: f64, t_end: f64) -> bool {
-        if !dop853::same_key(torque.held_key(rtol), self.key) {
-            return false;
+        let key = torque.held_key(rtol);
+        if same_key(key, self.key) && self.integrator.answering(key, t, t_end).is_some() {
+            (self.lazy, self.time) = (true, t_end);
+            return true;
         }
-        match &self.dense {
-            Some(ds) if t >= ds.t0 && t_end <= ds.t0 + ds.h => {
-                (self.lazy, self.time) = (true, t_end);
-                true
-            }
-            _ => false,
-        }
+        false
     }
 
     fn outputs(&self, p: &Params, d: &Derived, torque: impl Into<Torque>) -> Outputs {
@@ -358,13 +616,9 @@ impl Solve for PerturbationSolver {
     }
 
     fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
-        let mut dy = [0.0; N];
-        let eq = Equations {
-            series: self.series(p, d),
-            torque,
-        };
+        let eq = Equations::new(self.series(p, d), torque);
         let y = self.state();
-        eq.rhs(torque.t0, &y, &mut dy);
+        let dy = eq.rhs_of(torque.t0, &y);
         let m = Dual::new(torque.value, torque.rate);
         eq.series.outputs(m, &moving(&y, &dy)).derivatives()
     }
@@ -396,6 +650,157 @@ impl Solve for PerturbationSolver {
 mod tests {
     use super::*;
     use crate::model::exact::ExactSolver;
+    use dop853::{Dop853, OdeSystem};
+
+    impl OdeSystem<N> for Equations<'_> {
+        fn rhs(&self, t: f64, y: &[f64; N], dy: &mut [f64; N]) {
+            *dy = self.rhs_of(t, y);
+        }
+    }
+
+    /// The augmented system integrated by DOP853 instead: the tests' independent check
+    /// of the Taylor integrator (a different method on the same right-hand side).
+    struct Dop853Oracle {
+        /// The augmented state.
+        y: [f64; N],
+        /// Integrator memory.
+        integrator: Dop853,
+        /// Which expansion.
+        expansion: Expansion,
+    }
+
+    impl Dop853Oracle {
+        /// At the initial state, as [`PerturbationSolver::new`].
+        fn new(p: &Params, init: &Initial, expansion: Expansion) -> Self {
+            Dop853Oracle {
+                y: PerturbationSolver::new(p, init, expansion).y,
+                integrator: Dop853::default(),
+                expansion,
+            }
+        }
+
+        /// Advances from `t` to `t_end` (see [`Solve::advance`]).
+        fn advance(
+            &mut self,
+            p: &Params,
+            d: &Derived,
+            torque: f64,
+            rtol: f64,
+            t: &mut f64,
+            t_end: f64,
+        ) -> Result<(), IntegrationError> {
+            let series = Series {
+                p,
+                d,
+                expansion: self.expansion,
+            };
+            let eq = Equations::new(series, torque.into());
+            self.integrator
+                .integrate(&eq, t, &mut self.y, t_end, &tolerance(p, d, rtol))
+        }
+    }
+
+    /// The Taylor integrator and DOP853, two methods on one right-hand side, agree
+    /// through the resonance passage of the default experiment (M = 1500 N m from
+    /// 1 m/s, 0–100 s, H = 5 ms) at rtol 1e-12, for both expansions: x = u0 + w, and
+    /// the bogie's kilometres u10 + w1.
+    #[test]
+    fn taylor_agrees_with_dop853_through_the_resonance() {
+        let p = Params::default();
+        let d = p.derived();
+        let init = Initial {
+            v0: 1.0,
+            x0: 0.0,
+            xdot0: 0.0,
+            phi0: 0.0,
+        };
+        let (torque, rtol, h, n) = (1500.0, 1e-12, 0.005, 20_000);
+        for expansion in [Expansion::FirstOrder, Expansion::Corrected] {
+            let mut a = PerturbationSolver::new(&p, &init, expansion);
+            let mut b = Dop853Oracle::new(&p, &init, expansion);
+            let (mut ta, mut tb) = (0.0, 0.0);
+            let (mut dx, mut dx1) = (0.0f64, 0.0f64);
+            for i in 1..=n {
+                let t_end = i as f64 * h;
+                a.advance(&p, &d, torque, rtol, &mut ta, t_end).unwrap();
+                b.advance(&p, &d, torque, rtol, &mut tb, t_end).unwrap();
+                assert_eq!((ta, tb), (t_end, t_end));
+                let (ya, yb) = (a.state(), b.y);
+                dx = dx.max((ya[U0] + ya[W] - yb[U0] - yb[W]).abs());
+                dx1 = dx1.max((ya[U10] + ya[W1] - yb[U10] - yb[W1]).abs());
+            }
+            eprintln!("{expansion:?}: max |dx| = {dx:e} m, max |dx1| = {dx1:e} m");
+            assert!(dx < 1e-12, "{expansion:?}: {dx:e}");
+            assert!(dx1 < 1e-9, "{expansion:?}: {dx1:e}");
+        }
+    }
+
+    /// The hand-written jet gives the coefficients the generic right-hand side gives on
+    /// series, for both expansions, at states with u10' and v positive, negative and
+    /// zero (their series' first nonzero coefficients then of order 1 or 2), and under a
+    /// torque ramp, to every order.
+    #[test]
+    fn hand_written_jet_equals_the_generic_one() {
+        struct Generic<'a>(Equations<'a>);
+        impl TaylorSystem<N> for Generic<'_> {
+            fn rhs<S: Scalar>(&self, t: S, y: &[S; N]) -> [S; N] {
+                self.0.rhs_of(t, y)
+            }
+        }
+        let p = Params {
+            c: 30.0,
+            e: 2e-3,
+            ..Params::default()
+        };
+        let d = p.derived();
+        let states = [
+            [1.2e-3, -0.03, 3.0, 19.7, 2e-5, 1e-3, -3e-5, 4e-4],
+            [-2e-4, 0.05, -1.0, -4.0, -1e-5, -2e-3, 5e-6, 1e-3],
+            // u10' = 0 (and v = μ2 u0' > 0).
+            [1e-4, 0.02, 0.2, 0.0, 3e-6, 1e-4, 0.0, 0.0],
+            // u10' = v = 0.
+            [0.0, 0.0, 0.2, 0.0, 1e-6, 0.0, 2e-6, 0.0],
+        ];
+        for expansion in [Expansion::FirstOrder, Expansion::Corrected] {
+            for (n, y0) in states.iter().enumerate() {
+                let torque = Torque {
+                    value: 1500.0,
+                    rate: if n == 1 { 300.0 } else { 0.0 },
+                    t0: 0.5,
+                };
+                let series = Series {
+                    p: &p,
+                    d: &d,
+                    expansion,
+                };
+                let eq = Equations::new(series, torque);
+                let generic = Generic(Equations::new(series, torque));
+                let t = 0.7;
+                let mut ys = y0.map(|v| {
+                    let mut c = [0.0; LEN];
+                    c[0] = v;
+                    c
+                });
+                let mut work = Work::default();
+                for k in 0..16 {
+                    let a = eq.rhs_coefficient(t, &ys, k, &mut work);
+                    let b = generic.rhs_coefficient(t, &ys, k, &mut Work::default());
+                    for i in 0..N {
+                        let tol = 1e-13 * b[i].abs().max(1e-300) + 1e-300;
+                        assert!(
+                            (a[i] - b[i]).abs() <= tol,
+                            "{expansion:?} state {n} order {k} component {i}: {} vs {}",
+                            a[i],
+                            b[i]
+                        );
+                    }
+                    for i in 0..N {
+                        ys[i][k + 1] = b[i] / (k + 1) as f64;
+                    }
+                }
+            }
+        }
+    }
 
     const RTOL: f64 = 1e-12;
 
