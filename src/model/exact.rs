@@ -515,14 +515,16 @@ impl Solve for ExactSolver {
 
     #[inline(always)]
     fn output(&self, p: &Params, d: &Derived, torque: Torque, m: Motion) -> f64 {
-        // The outputs that are state components in place (those of `output_of`).
-        match m {
-            Motion::X1 => self.component(0),
-            Motion::V1 => self.component(1),
-            Motion::X => self.component(2),
-            Motion::XDot => self.component(3),
-            _ => output_of(p, d, torque.value, |i| self.component(i), m),
-        }
+        // The outputs that are state components (those of `output_of`) in place: the
+        // component by a table, one Horner sum.
+        let i = match m {
+            Motion::X1 => 0,
+            Motion::V1 => 1,
+            Motion::X => 2,
+            Motion::XDot => 3,
+            _ => return output_of(p, d, torque.value, |i| self.component(i), m),
+        };
+        self.component(i)
     }
 
     fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {

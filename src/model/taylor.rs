@@ -177,7 +177,7 @@ impl<const N: usize> Pending<N> {
     /// Component `i` at `t0 + tau` (bit for bit that of [`Pending::at`]).
     #[inline(always)]
     pub fn component_at(&self, i: usize, tau: f64) -> f64 {
-        horner(&self.c[i], self.order.min(LEN - 1), tau)
+        horner(&self.c[i], self.order, tau)
     }
 
     /// The state at `t0 + tau`.
@@ -416,6 +416,8 @@ pub fn horner(c: &[f64; LEN], order: usize, h: f64) -> f64 {
         13 => horner_of::<13>(c, h),
         14 => horner_of::<14>(c, h),
         _ => {
+            // (Orders above MAX_ORDER are none a step makes: clamped, not indexed past.)
+            let order = order.min(LEN - 1);
             let mut acc = c[order];
             for k in (0..order).rev() {
                 acc = acc * h + c[k];
