@@ -138,12 +138,13 @@ fn output_field(o: &AllOutputs, vr: u32) -> Option<f64> {
 }
 
 impl WheelsetBogie {
-    /// The torque from now on: its value and the rate the importer gave for this step.
     /// [`Model::do_step`] past its common case (the solver's kept step answering the
-    /// point): out of line, so that the common case stays a few comparisons.
+    /// point): out of line, so that the common case stays a few comparisons (and builds
+    /// its torque itself: none is kept for it).
     #[inline(never)]
-    fn step(&mut self, run: &Run, torque: Torque, t_end: f64) -> Result<(), StepFailure> {
+    fn step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure> {
         let mut t = run.time;
+        let torque = self.torque(run);
         self.solver
             .advance(&self.p, &self.d, torque, run.rtol, &mut t, t_end)
             .map_err(|e| StepFailure {
@@ -152,6 +153,7 @@ impl WheelsetBogie {
             })
     }
 
+    /// The torque from now on: its value and the rate the importer gave for this step.
     fn torque(&self, run: &Run) -> Torque {
         Torque {
             value: self.v.M,
@@ -242,7 +244,7 @@ impl Model for WheelsetBogie {
         if self.solver.answer(torque, run.rtol, run.time, t_end) {
             return Ok(());
         }
-        self.step(run, torque, t_end)
+        self.step(run, t_end)
     }
 
     fn derivative(&self, run: &Run, vr: u32, by: By) -> Result<f64, String> {
