@@ -663,17 +663,21 @@ impl<M: Model> Instance<M> {
         // parameter, an input, a state derivative, an unknown reference) from the
         // first such value on out of line.
         for (i, (out, &vr)) in values.iter_mut().zip(vrs).enumerate() {
-            match M::Variables::lookup(BaseType::Real, vr) {
-                Some(info) if info.causality == vars::Causality::Output => {
-                    let x = self.model.output(&self.run, vr);
-                    if !x.is_finite() {
-                        // Behind the model's own checks: never served with fmi2OK.
-                        return Err(not_finite_output("fmi2GetReal", info, x, self.run.time));
-                    }
-                    *out = x;
-                }
-                _ => return self.get_real_in_run(&vrs[i..], &mut values[i..]),
+            let is_output = matches!(
+                M::Variables::lookup(BaseType::Real, vr),
+                Some(info) if info.causality == vars::Causality::Output
+            );
+            let x = if is_output {
+                self.model.output(&self.run, vr)
+            } else {
+                f64::NAN
+            };
+            if !(is_output && x.is_finite()) {
+                // Not an output, or (behind the model's own checks) one that is not
+                // finite, never served with fmi2OK: from this value on, the full path.
+                return self.get_real_in_run(&vrs[i..], &mut values[i..]);
             }
+            *out = x;
         }
         Ok(())
     }
