@@ -798,7 +798,7 @@ impl<const N: usize> Taylor<N> {
                 next(pd, 0);
                 // (p ≥ 2: order_for's range)
                 next(pd, 1);
-                (2..p).for_each(|k| next(pd, k));
+                full_orders(sys, t, &mut pd.c, p, work);
             }
             Some(left) => {
                 // Orders 0 and 1 apart as above (the first test is of order 2).
@@ -898,6 +898,28 @@ fn past_zero(c: &[f64; LEN], order: usize, h: f64) -> Option<f64> {
         Some(hi)
     } else {
         None
+    }
+}
+
+/// [`next_order`] for k = 2 .. p, the orders of a full step's jet after the first two.
+/// For the order of the default tolerance the calls are spelled out (each inlined, as
+/// a closure's call would not be in every jet): each order's sums then have a fixed
+/// length, laid out without a loop (the same operations in the same order: the same
+/// bits).
+#[inline(always)]
+fn full_orders<const N: usize, Sys: TaylorSystem<N>>(
+    sys: &Sys,
+    t: f64,
+    c: &mut [[f64; LEN]; N],
+    p: usize,
+    work: &mut Work,
+) {
+    macro_rules! orders {
+        ($($k:literal)*) => {{ $( next_order(sys, t, c, $k, work); )* }};
+    }
+    match p {
+        11 => orders!(2 3 4 5 6 7 8 9 10),
+        _ => (2..p).for_each(|k| next_order(sys, t, c, k, work)),
     }
 }
 
