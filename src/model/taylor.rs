@@ -151,10 +151,13 @@ pub struct Pending<const N: usize> {
     pub t0: f64,
     /// The step's length.
     pub h: f64,
+    /// The state at `t0 + h` ([`Pending::at`] there, bit for bit): the step evaluates it
+    /// once for its sign check, and the next step starts from it.
+    pub end: [f64; N],
 }
 
 /// Equal steps: the same order, start, length and coefficients up to the order (what
-/// [`Taylor::to_words`] keeps).
+/// [`Taylor::to_words`] keeps; the end follows from them).
 impl<const N: usize> PartialEq for Pending<N> {
     fn eq(&self, o: &Self) -> bool {
         let n = self.order.min(LEN - 1) + 1;
@@ -172,6 +175,7 @@ impl<const N: usize> Pending<N> {
         order: 0,
         t0: 0.0,
         h: 0.0,
+        end: [0.0; N],
     };
 
     /// Component `i` at `t0 + tau` (bit for bit that of [`Pending::at`]).
@@ -180,11 +184,49 @@ impl<const N: usize> Pending<N> {
         horner(&self.c[i], self.order.min(LEN - 1), tau)
     }
 
+    /// [`Pending::at`] of order `P`, unrolled, two components at a time in a [`Pair`]
+    /// (c_k + acc·τ is [`horner`]'s acc·τ + c_k bit for bit; the compiler's own
+    /// pairing shuffles the coefficients into place).
+    #[inline(always)]
+    fn at_of<const P: usize>(&self, tau: f64) -> [f64; N] {
+        let mut y = [0.0; N];
+        let taus = Pair::new(tau, tau);
+        let mut i = 0;
+        while i + 1 < N {
+            let (a, b) = (&self.c[i], &self.c[i + 1]);
+            let mut acc = Pair::new(a[P], b[P]);
+            let mut k = P;
+            while k > 0 {
+                k -= 1;
+                acc = Pair::new(a[k], b[k]).mul_add(acc, taus);
+            }
+            [y[i], y[i + 1]] = acc.get();
+            i += 2;
+        }
+        if i < N {
+            y[i] = horner_of::<P>(&self.c[i], tau);
+        }
+        y
+    }
+
     /// The state at `t0 + tau`.
+    #[inline]
     pub fn at(&self, tau: f64) -> [f64; N] {
+        let order = self.order.min(LEN - 1);
+        // The orders of the usual tolerances unrolled, as in [`horner`] (whose bits each
+        // component has).
+        match order {
+            8 => return self.at_of::<8>(tau),
+            9 => return self.at_of::<9>(tau),
+            10 => return self.at_of::<10>(tau),
+            11 => return self.at_of::<11>(tau),
+            12 => return self.at_of::<12>(tau),
+            13 => return self.at_of::<13>(tau),
+            14 => return self.at_of::<14>(tau),
+            _ => {}
+        }
         // Horner's rule on all components at once (one loop, independent chains), bit
         // for bit [`horner`] on each.
-        let order = self.order.min(LEN - 1);
         let mut y = [0.0; N];
         for (yi, c) in y.iter_mut().zip(&self.c) {
             *yi = c[order];
@@ -515,7 +557,15 @@ impl<const N: usize> Taylor<N> {
                     *v = real(next()?, "coefficient", false)?;
                 }
             }
-            Some(Pending { c, order, t0, h })
+            let mut pd = Pending {
+                c,
+                order,
+                t0,
+                h,
+                end: [0.0; N],
+            };
+            pd.end = pd.at(h);
+            Some(pd)
         } else {
             None
         };
@@ -640,7 +690,7 @@ impl<const N: usize> Taylor<N> {
                         }
                         return Ok(false);
                     }
-                    *y = pd.at(pd.h);
+                    *y = pd.end;
                     *t = end;
                 }
                 // Run out (or not this point's: a state that was not ours).
@@ -715,8 +765,8 @@ impl<const N: usize> Taylor<N> {
                 &mut scratch.work,
             )?;
             steps += 1;
-            let h = step.h.min(left);
-            let y_new = step.at(h);
+            // (The step is at most `left`.)
+            let (h, y_new) = (step.h, step.end);
             if h < left && h < resolvable(*t) {
                 return Err(IntegrationError::StepSizeUnderflow { t: *t, h });
             }
@@ -844,10 +894,15 @@ impl<const N: usize> Taylor<N> {
             left
         };
         let mut shortened = order < p || h < *last_h;
+        // The state at the end, the next step's start: its component whose sign is read
+        // is the sign check's value at h (evaluated again only where that moves h).
+        pd.order = order;
+        let mut end = pd.at(h);
         if let Some(i) = sys.sign_read() {
-            if let Some(zero) = past_zero(&pd.c[i], order, h) {
+            if let Some(zero) = past_zero_from(&pd.c[i], order, h, end[i]) {
                 h = zero;
                 shortened = true;
+                end = pd.at(h);
             }
         }
         if let Some(w) = sys.sign_read_of_sum() {
@@ -862,9 +917,10 @@ impl<const N: usize> Taylor<N> {
                     }
                 }
             }
-            if let Some(zero) = past_zero(&c, order, h) {
+            if let Some(zero) = past_zero_from(&c, order, h, horner(&c, order, h)) {
                 h = zero;
                 shortened = true;
+                end = pd.at(h);
             }
         }
         if shortened {
@@ -872,20 +928,20 @@ impl<const N: usize> Taylor<N> {
         }
         *last_order = order as u64;
         stats.steps += 1;
-        (pd.order, pd.h) = (order, h);
+        (pd.h, pd.end) = (h, end);
         Ok(())
     }
 }
 
 /// Where the series `c` (orders 0 ..= `order`) first crosses zero within (0, h], just
 /// past it (the next step starts on the new side), by bisection; `None` if it keeps the
-/// sign it starts with at h.
+/// sign it starts with at h, where its value is `at_h` (its [`horner`] there).
 #[inline(always)]
-fn past_zero(c: &[f64; LEN], order: usize, h: f64) -> Option<f64> {
+fn past_zero_from(c: &[f64; LEN], order: usize, h: f64, at_h: f64) -> Option<f64> {
     let sign = sign(&c[..=order.min(LEN - 1)]);
     let at = |h: f64| horner(c, order, h) * sign;
     // A NaN at h is no crossing.
-    if at(h) < 0.0 {
+    if at_h * sign < 0.0 {
         let (mut lo, mut hi) = (0.0, h);
         for _ in 0..60 {
             let mid = 0.5 * (lo + hi);
