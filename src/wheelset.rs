@@ -144,8 +144,9 @@ impl WheelsetBogie {
     #[inline(never)]
     fn step(&mut self, run: &Run, torque: Torque, t_end: f64) -> Result<(), StepFailure> {
         let mut t = run.time;
+        // (do_step has asked the solver's `answer`.)
         self.solver
-            .advance(&self.p, &self.d, torque, run.rtol, &mut t, t_end)
+            .advance_unanswered(&self.p, &self.d, torque, run.rtol, &mut t, t_end)
             .map_err(|e| StepFailure {
                 time: t,
                 message: e.to_string(),

@@ -392,6 +392,52 @@ impl ExactSolver {
 }
 
 impl ExactSolver {
+    /// [`ExactSolver::step_to`], its common case apart: the companion waiting on this
+    /// held torque and the pending step used up ([`Taylor::runs_out`]), where the
+    /// integrator goes on from that step's end ([`ExactSolver::go_on`]).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn step_from(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: Torque,
+        inputs: Option<[f64; 2]>,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        if torque.rate == 0.0
+            && matches!(self.fundamental_since, Some([_, m]) if m.to_bits() == torque.value.to_bits())
+            && self.integrator.runs_out(inputs, *t, t_end)
+        {
+            return self.go_on(p, d, torque, rtol, t, t_end);
+        }
+        self.step_to(p, d, torque, inputs, rtol, t, t_end)
+    }
+
+    /// What [`ExactSolver::step_to`] does in [`ExactSolver::step_from`]'s common case,
+    /// without its tests: the companion stays, and the integrator goes on from the end
+    /// of its pending step (not reading `y`).
+    #[inline(never)]
+    fn go_on(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: Torque,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        let eq = Equations { p, d, torque };
+        let r = self
+            .integrator
+            .go_on(&eq, t, &mut self.y, t_end, rtol, &tolerance(p, d, rtol));
+        self.lazy = matches!(r, Ok(true));
+        self.time = *t;
+        r.map(|_| ())
+    }
+
     /// [`Solve::advance`] past its common case: steps from `*t` to `t_end` (the
     /// companion brought along, the Taylor steps taken), out of line so that the
     /// common case stays a few comparisons.
@@ -488,7 +534,21 @@ impl Solve for ExactSolver {
         }
         // A held torque (and the tolerance) keys the pending Taylor step: while they
         // stay, its polynomial answers the next communication points.
-        self.step_to(p, d, torque, torque.held_key(rtol), rtol, t, t_end)
+        self.step_from(p, d, torque, torque.held_key(rtol), rtol, t, t_end)
+    }
+
+    /// [`Solve::advance`] past its `answer`.
+    #[inline]
+    fn advance_unanswered(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: Torque,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        self.step_from(p, d, torque, torque.held_key(rtol), rtol, t, t_end)
     }
 
     /// The common case of a run: the torque held, the companion waiting on it and the

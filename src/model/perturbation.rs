@@ -592,6 +592,20 @@ impl Solve for PerturbationSolver {
         self.step_to(p, d, torque, torque.held_key(rtol), rtol, t, t_end)
     }
 
+    /// [`Solve::advance`] past its `answer`.
+    #[inline]
+    fn advance_unanswered(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: Torque,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        self.step_to(p, d, torque, torque.held_key(rtol), rtol, t, t_end)
+    }
+
     /// The pending step answers the point under the same held torque: nothing to
     /// compute until an output is read.
     #[inline]

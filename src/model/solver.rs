@@ -160,6 +160,21 @@ pub trait Solve {
         let _ = (torque, rtol, t, t_end);
         false
     }
+    /// [`Solve::advance`] for a step [`Solve::answer`] has just said no to (the caller
+    /// tested its common case apart): a solver whose `advance` begins with that test
+    /// skips it here. By default `advance`.
+    #[inline]
+    fn advance_unanswered(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: Torque,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        self.advance(p, d, torque, rtol, t, t_end)
+    }
     /// The motion outputs at the current state, for the torque at this instant (which
     /// only F follows directly: the other outputs are functions of the solver's state,
     /// the steady state's holding the torque of the step that ended here).
@@ -293,6 +308,21 @@ impl Solver {
     ) -> Result<(), IntegrationError> {
         let torque = torque.into();
         each!(self, s => s.advance(p, d, torque, rtol, t, t_end))
+    }
+
+    /// See [`Solve::advance_unanswered`] (inlined: the one caller's own step is out of
+    /// line already).
+    #[inline(always)]
+    pub fn advance_unanswered(
+        &mut self,
+        p: &Params,
+        d: &Derived,
+        torque: Torque,
+        rtol: f64,
+        t: &mut f64,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
+        each!(self, s => s.advance_unanswered(p, d, torque, rtol, t, t_end))
     }
 
     /// See [`Solve::answer`].

@@ -438,6 +438,14 @@ const BOUNDS: [[f64; 3]; LEN] = {
     b
 };
 
+/// The order for `rtol` ([`order_for`]) and its [`BOUNDS`].
+#[inline(always)]
+fn bounds_for(rtol: f64) -> (usize, f64, f64, f64) {
+    let p = order_for(rtol);
+    let [prev, last, ln_safety] = BOUNDS[p];
+    (p, prev, last, ln_safety)
+}
+
 /// The smallest step that still moves `t` by many units in the last place.
 fn resolvable(t: f64) -> f64 {
     16.0 * f64::EPSILON * t.abs().max(1.0)
@@ -642,6 +650,68 @@ impl<const N: usize> Taylor<N> {
         self.run(sys, t, y, t_end, rtol, scales, inputs, true)
     }
 
+    /// [`Taylor::integrate_lazily`] for a call that [`Taylor::runs_out`] of the pending
+    /// step with the last call's key: the next step starts at that step's end, in one
+    /// path without `run`'s tests of the first step (which the caller made), and the
+    /// rest of the call, if the new step ends before `t_end`, is `run`'s (whose count
+    /// towards [`MAX_STEPS_PER_CALL`] then starts after this one step).
+    #[inline(always)]
+    pub fn go_on<Sys: TaylorSystem<N>>(
+        &mut self,
+        sys: &Sys,
+        t: &mut f64,
+        y: &mut [f64; N],
+        t_end: f64,
+        rtol: f64,
+        scales: &Scales<N>,
+    ) -> Result<bool, IntegrationError> {
+        debug_assert!(self.runs_out(self.inputs, *t, t_end));
+        let Taylor {
+            h: last_h,
+            order: last_order,
+            stats,
+            pending,
+            scratch,
+            ..
+        } = self;
+        if let (Some(pd), true) = (pending.as_mut(), rtol >= f64::EPSILON) {
+            // `run`'s first pass: the step used up, its end the next step's start.
+            *y = pd.end;
+            *t = pd.t0 + pd.h;
+            let r = Self::step(
+                last_h,
+                last_order,
+                stats,
+                sys,
+                *t,
+                y,
+                bounds_for(rtol),
+                scales,
+                None,
+                pd,
+                &mut scratch.work,
+            );
+            let end = pd.t0 + pd.h;
+            let underflow = pd.h < t_end - *t && pd.h < resolvable(*t);
+            let h = pd.h;
+            if let Err(e) = r {
+                self.pending = None;
+                return Err(e);
+            }
+            if underflow {
+                self.pending = None;
+                return Err(IntegrationError::StepSizeUnderflow { t: *t, h });
+            }
+            if t_end <= end {
+                // (t_end > *t: the old step ended before t_end.)
+                *t = t_end;
+                return Ok(true);
+            }
+        }
+        let inputs = self.inputs;
+        self.run(sys, t, y, t_end, rtol, scales, inputs, true)
+    }
+
     /// [`Taylor::integrate`] (`lazy`: [`Taylor::integrate_lazily`]); `Ok(true)` when the
     /// state at the end is left to the pending step.
     #[allow(clippy::too_many_arguments)]
@@ -666,11 +736,7 @@ impl<const N: usize> Taylor<N> {
         // most (e^{−2(p−1)−0.7} and e^{−2} times that); the logarithm of the Jorba–Zou
         // safety factor (computed once a step is needed: a point the pending step
         // answers costs one Horner sum).
-        let bounds = || {
-            let p = order_for(rtol);
-            let [prev, last, ln_safety] = BOUNDS[p];
-            (p, prev, last, ln_safety)
-        };
+        let bounds = || bounds_for(rtol);
         let mut known = None;
         let mut steps = 0u64;
         loop {
