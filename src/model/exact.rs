@@ -194,7 +194,10 @@ impl TaylorSystem<4> for Equations<'_> {
             // each lane in the order of j: a² = Σ_j a_j a_{k−j} for v1 and v2,
             // k sin_k = Σ j u_j cos_{k−j}, (v2² cos)_k = Σ (v2²)_j cos_{k−j} and
             // k cos_k = −Σ j u_j sin_{k−j}.
-            let (mut sq, mut se, mut dc) = (Pair::default(), Pair::default(), 0.0);
+            // From −0, which adding leaves every value as it is (the compiler drops
+            // that addition; from +0 it may not, −0 + +0 being +0): the same sums but
+            // for the sign of a zero.
+            let (mut sq, mut se, mut dc) = (Pair::new(-0.0, -0.0), Pair::new(-0.0, -0.0), -0.0);
             for j in 1..k {
                 let i = k - j;
                 sq = sq.mul_add(vv[j], vv[i]);

@@ -329,8 +329,11 @@ impl Equations<'_> {
             // order of j: (u20'², v²), (k sin_k, (u20'² cos)_k) with k sin_k =
             // Σ j θ_j cos_{k−j}, k cos_k = −Σ j θ_j sin_{k−j}, u10'²; for g2
             // (u20'·w2', u20'²·w2) and their products by (cos, sin).
-            let (mut sq, mut sp, mut dc, mut uu) = (Pair::default(), Pair::default(), 0.0, 0.0);
-            let (mut abk, mut abcs) = (Pair::default(), Pair::default());
+            // From −0, as in the exact jet: adding it leaves every value as it is, and
+            // the compiler drops that addition.
+            let z = Pair::new(-0.0, -0.0);
+            let (mut sq, mut sp, mut dc, mut uu) = (z, z, -0.0, -0.0);
+            let (mut abk, mut abcs) = (z, z);
             let u10d = &y[U10D];
             for j in 1..k {
                 let i = k - j;
