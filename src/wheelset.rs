@@ -145,8 +145,9 @@ impl WheelsetBogie {
     fn step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure> {
         let mut t = run.time;
         let torque = self.torque(run);
+        // (do_step has asked the solver's `answer`.)
         self.solver
-            .advance(&self.p, &self.d, torque, run.rtol, &mut t, t_end)
+            .advance_unanswered(&self.p, &self.d, torque, run.rtol, &mut t, t_end)
             .map_err(|e| StepFailure {
                 time: t,
                 message: e.to_string(),

@@ -151,10 +151,13 @@ pub struct Pending<const N: usize> {
     pub t0: f64,
     /// The step's length.
     pub h: f64,
+    /// The state at `t0 + h` ([`Pending::at`] there, bit for bit): the step evaluates it
+    /// once for its sign check, and the next step starts from it.
+    pub end: [f64; N],
 }
 
 /// Equal steps: the same order, start, length and coefficients up to the order (what
-/// [`Taylor::to_words`] keeps).
+/// [`Taylor::to_words`] keeps; the end follows from them).
 impl<const N: usize> PartialEq for Pending<N> {
     fn eq(&self, o: &Self) -> bool {
         let n = self.order.min(LEN - 1) + 1;
@@ -172,6 +175,7 @@ impl<const N: usize> Pending<N> {
         order: 0,
         t0: 0.0,
         h: 0.0,
+        end: [0.0; N],
     };
 
     /// Component `i` at `t0 + tau` (bit for bit that of [`Pending::at`]).
@@ -180,11 +184,49 @@ impl<const N: usize> Pending<N> {
         horner(&self.c[i], self.order, tau)
     }
 
+    /// [`Pending::at`] of order `P`, unrolled, two components at a time in a [`Pair`]
+    /// (c_k + acc·τ is [`horner`]'s acc·τ + c_k bit for bit; the compiler's own
+    /// pairing shuffles the coefficients into place).
+    #[inline(always)]
+    fn at_of<const P: usize>(&self, tau: f64) -> [f64; N] {
+        let mut y = [0.0; N];
+        let taus = Pair::new(tau, tau);
+        let mut i = 0;
+        while i + 1 < N {
+            let (a, b) = (&self.c[i], &self.c[i + 1]);
+            let mut acc = Pair::new(a[P], b[P]);
+            let mut k = P;
+            while k > 0 {
+                k -= 1;
+                acc = Pair::new(a[k], b[k]).mul_add(acc, taus);
+            }
+            [y[i], y[i + 1]] = acc.get();
+            i += 2;
+        }
+        if i < N {
+            y[i] = horner_of::<P>(&self.c[i], tau);
+        }
+        y
+    }
+
     /// The state at `t0 + tau`.
+    #[inline]
     pub fn at(&self, tau: f64) -> [f64; N] {
+        let order = self.order.min(LEN - 1);
+        // The orders of the usual tolerances unrolled, as in [`horner`] (whose bits each
+        // component has).
+        match order {
+            8 => return self.at_of::<8>(tau),
+            9 => return self.at_of::<9>(tau),
+            10 => return self.at_of::<10>(tau),
+            11 => return self.at_of::<11>(tau),
+            12 => return self.at_of::<12>(tau),
+            13 => return self.at_of::<13>(tau),
+            14 => return self.at_of::<14>(tau),
+            _ => {}
+        }
         // Horner's rule on all components at once (one loop, independent chains), bit
         // for bit [`horner`] on each.
-        let order = self.order.min(LEN - 1);
         let mut y = [0.0; N];
         for (yi, c) in y.iter_mut().zip(&self.c) {
             *yi = c[order];
@@ -396,6 +438,14 @@ const BOUNDS: [[f64; 3]; LEN] = {
     b
 };
 
+/// The order for `rtol` ([`order_for`]) and its [`BOUNDS`].
+#[inline(always)]
+fn bounds_for(rtol: f64) -> (usize, f64, f64, f64) {
+    let p = order_for(rtol);
+    let [prev, last, ln_safety] = BOUNDS[p];
+    (p, prev, last, ln_safety)
+}
+
 /// The smallest step that still moves `t` by many units in the last place.
 fn resolvable(t: f64) -> f64 {
     16.0 * f64::EPSILON * t.abs().max(1.0)
@@ -517,7 +567,15 @@ impl<const N: usize> Taylor<N> {
                     *v = real(next()?, "coefficient", false)?;
                 }
             }
-            Some(Pending { c, order, t0, h })
+            let mut pd = Pending {
+                c,
+                order,
+                t0,
+                h,
+                end: [0.0; N],
+            };
+            pd.end = pd.at(h);
+            Some(pd)
         } else {
             None
         };
@@ -594,6 +652,68 @@ impl<const N: usize> Taylor<N> {
         self.run(sys, t, y, t_end, rtol, scales, inputs, true)
     }
 
+    /// [`Taylor::integrate_lazily`] for a call that [`Taylor::runs_out`] of the pending
+    /// step with the last call's key: the next step starts at that step's end, in one
+    /// path without `run`'s tests of the first step (which the caller made), and the
+    /// rest of the call, if the new step ends before `t_end`, is `run`'s (whose count
+    /// towards [`MAX_STEPS_PER_CALL`] then starts after this one step).
+    #[inline(always)]
+    pub fn go_on<Sys: TaylorSystem<N>>(
+        &mut self,
+        sys: &Sys,
+        t: &mut f64,
+        y: &mut [f64; N],
+        t_end: f64,
+        rtol: f64,
+        scales: &Scales<N>,
+    ) -> Result<bool, IntegrationError> {
+        debug_assert!(self.runs_out(self.inputs, *t, t_end));
+        let Taylor {
+            h: last_h,
+            order: last_order,
+            stats,
+            pending,
+            scratch,
+            ..
+        } = self;
+        if let (Some(pd), true) = (pending.as_mut(), rtol >= f64::EPSILON) {
+            // `run`'s first pass: the step used up, its end the next step's start.
+            *y = pd.end;
+            *t = pd.t0 + pd.h;
+            let r = Self::step(
+                last_h,
+                last_order,
+                stats,
+                sys,
+                *t,
+                y,
+                bounds_for(rtol),
+                scales,
+                None,
+                pd,
+                &mut scratch.work,
+            );
+            let end = pd.t0 + pd.h;
+            let underflow = pd.h < t_end - *t && pd.h < resolvable(*t);
+            let h = pd.h;
+            if let Err(e) = r {
+                self.pending = None;
+                return Err(e);
+            }
+            if underflow {
+                self.pending = None;
+                return Err(IntegrationError::StepSizeUnderflow { t: *t, h });
+            }
+            if t_end <= end {
+                // (t_end > *t: the old step ended before t_end.)
+                *t = t_end;
+                return Ok(true);
+            }
+        }
+        let inputs = self.inputs;
+        self.run(sys, t, y, t_end, rtol, scales, inputs, true)
+    }
+
     /// [`Taylor::integrate`] (`lazy`: [`Taylor::integrate_lazily`]); `Ok(true)` when the
     /// state at the end is left to the pending step.
     #[allow(clippy::too_many_arguments)]
@@ -618,11 +738,7 @@ impl<const N: usize> Taylor<N> {
         // most (e^{−2(p−1)−0.7} and e^{−2} times that); the logarithm of the Jorba–Zou
         // safety factor (computed once a step is needed: a point the pending step
         // answers costs one Horner sum).
-        let bounds = || {
-            let p = order_for(rtol);
-            let [prev, last, ln_safety] = BOUNDS[p];
-            (p, prev, last, ln_safety)
-        };
+        let bounds = || bounds_for(rtol);
         let mut known = None;
         let mut steps = 0u64;
         loop {
@@ -642,7 +758,7 @@ impl<const N: usize> Taylor<N> {
                         }
                         return Ok(false);
                     }
-                    *y = pd.at(pd.h);
+                    *y = pd.end;
                     *t = end;
                 }
                 // Run out (or not this point's: a state that was not ours).
@@ -717,8 +833,8 @@ impl<const N: usize> Taylor<N> {
                 &mut scratch.work,
             )?;
             steps += 1;
-            let h = step.h.min(left);
-            let y_new = step.at(h);
+            // (The step is at most `left`.)
+            let (h, y_new) = (step.h, step.end);
             if h < left && h < resolvable(*t) {
                 return Err(IntegrationError::StepSizeUnderflow { t: *t, h });
             }
@@ -800,7 +916,7 @@ impl<const N: usize> Taylor<N> {
                 next(pd, 0);
                 // (p ≥ 2: order_for's range)
                 next(pd, 1);
-                (2..p).for_each(|k| next(pd, k));
+                full_orders(sys, t, &mut pd.c, p, work);
             }
             Some(left) => {
                 // Orders 0 and 1 apart as above (the first test is of order 2).
@@ -846,10 +962,15 @@ impl<const N: usize> Taylor<N> {
             left
         };
         let mut shortened = order < p || h < *last_h;
+        // The state at the end, the next step's start: its component whose sign is read
+        // is the sign check's value at h (evaluated again only where that moves h).
+        pd.order = order;
+        let mut end = pd.at(h);
         if let Some(i) = sys.sign_read() {
-            if let Some(zero) = past_zero(&pd.c[i], order, h) {
+            if let Some(zero) = past_zero_from(&pd.c[i], order, h, end[i]) {
                 h = zero;
                 shortened = true;
+                end = pd.at(h);
             }
         }
         if let Some(w) = sys.sign_read_of_sum() {
@@ -864,9 +985,10 @@ impl<const N: usize> Taylor<N> {
                     }
                 }
             }
-            if let Some(zero) = past_zero(&c, order, h) {
+            if let Some(zero) = past_zero_from(&c, order, h, horner(&c, order, h)) {
                 h = zero;
                 shortened = true;
+                end = pd.at(h);
             }
         }
         if shortened {
@@ -874,20 +996,20 @@ impl<const N: usize> Taylor<N> {
         }
         *last_order = order as u64;
         stats.steps += 1;
-        (pd.order, pd.h) = (order, h);
+        (pd.h, pd.end) = (h, end);
         Ok(())
     }
 }
 
 /// Where the series `c` (orders 0 ..= `order`) first crosses zero within (0, h], just
 /// past it (the next step starts on the new side), by bisection; `None` if it keeps the
-/// sign it starts with at h.
+/// sign it starts with at h, where its value is `at_h` (its [`horner`] there).
 #[inline(always)]
-fn past_zero(c: &[f64; LEN], order: usize, h: f64) -> Option<f64> {
+fn past_zero_from(c: &[f64; LEN], order: usize, h: f64, at_h: f64) -> Option<f64> {
     let sign = sign(&c[..=order.min(LEN - 1)]);
     let at = |h: f64| horner(c, order, h) * sign;
     // A NaN at h is no crossing.
-    if at(h) < 0.0 {
+    if at_h * sign < 0.0 {
         let (mut lo, mut hi) = (0.0, h);
         for _ in 0..60 {
             let mid = 0.5 * (lo + hi);
@@ -900,6 +1022,28 @@ fn past_zero(c: &[f64; LEN], order: usize, h: f64) -> Option<f64> {
         Some(hi)
     } else {
         None
+    }
+}
+
+/// [`next_order`] for k = 2 .. p, the orders of a full step's jet after the first two.
+/// For the order of the default tolerance the calls are spelled out (each inlined, as
+/// a closure's call would not be in every jet): each order's sums then have a fixed
+/// length, laid out without a loop (the same operations in the same order: the same
+/// bits).
+#[inline(always)]
+fn full_orders<const N: usize, Sys: TaylorSystem<N>>(
+    sys: &Sys,
+    t: f64,
+    c: &mut [[f64; LEN]; N],
+    p: usize,
+    work: &mut Work,
+) {
+    macro_rules! orders {
+        ($($k:literal)*) => {{ $( next_order(sys, t, c, $k, work); )* }};
+    }
+    match p {
+        11 => orders!(2 3 4 5 6 7 8 9 10),
+        _ => (2..p).for_each(|k| next_order(sys, t, c, k, work)),
     }
 }
 
