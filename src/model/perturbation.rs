@@ -546,33 +546,37 @@ impl PerturbationSolver {
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
-        if !same_key(key, self.key) {
-            // A new input (or a restart asked for): from the state here, landing on
-            // the point (a master that changes the input every step pays for no step
-            // beyond it).
-            self.y = self.state();
-            self.integrator.inputs = None;
-        } else if self.lazy && !self.integrator.runs_out(key, *t, t_end) {
-            // The state now, unless the integrator goes on from the end of its pending
-            // step (and evaluates that itself).
-            self.y = self.state();
-        }
-        self.lazy = false;
-        self.key = key;
+        let same = same_key(key, self.key);
         let eq = Equations::new(self.series(p, d), torque);
-        // Not lazily: `y` stands at the end of every step taken (one evaluation a
-        // Taylor step), where the master reads it and the next restart starts.
-        let r = self.integrator.integrate(
-            &eq,
-            t,
-            &mut self.y,
-            t_end,
-            rtol,
-            &tolerance(p, d, rtol),
-            key,
-        );
+        let r = if same && self.integrator.runs_out(key, *t, t_end) {
+            // The common step of a run under a held torque: the next step starts at the
+            // used-up one's end (`Taylor::go_on`, without `integrate`'s first tests).
+            self.integrator
+                .go_on(&eq, t, &mut self.y, t_end, rtol, &tolerance(p, d, rtol))
+        } else {
+            if !same {
+                // A new input (or a restart asked for): from the state here, landing
+                // on the point (a master that changes the input every step pays for
+                // no step beyond it).
+                self.integrator.inputs = None;
+            }
+            self.y = self.state();
+            self.key = key;
+            self.integrator.integrate_lazily(
+                &eq,
+                t,
+                &mut self.y,
+                t_end,
+                rtol,
+                &tolerance(p, d, rtol),
+                key,
+            )
+        };
+        // Lazily: where the pending step answers the end, the state is its polynomial
+        // there until an output or a step reads it.
+        self.lazy = matches!(r, Ok(true));
         self.time = *t;
-        r
+        r.map(|_| ())
     }
 }
 
@@ -1129,14 +1133,14 @@ mod tests {
         let com = |y: &[f64; N]| y[U10] + mu2 * y[U0];
         let mut pt = PerturbationSolver::new(&p, &init, Expansion::FirstOrder);
         let v_com0 = init.v0 + mu2 * init.xdot0;
-        let com0 = com(&pt.y);
+        let com0 = com(&pt.state());
         let mut t = 0.0;
         for t1 in [0.5, 3.0, 10.0, 40.0] {
             pt.advance(&p, &d, torque, RTOL, &mut t, t1).unwrap();
             let (v, s) =
                 crate::model::fundamental::closed_form(&p, &d, torque, v_com0, t1).unwrap();
             let ev = (pt.fundamental(&p, &d, torque).0 - v).abs();
-            let es = (com(&pt.y) - com0 - s).abs();
+            let es = (com(&pt.state()) - com0 - s).abs();
             assert!(ev < 1e-9 * v, "t = {t1}: v error {ev:e}");
             assert!(es < 1e-9 * s.max(1.0), "t = {t1}: position error {es:e}");
         }
