@@ -411,9 +411,10 @@ fn bench() -> Result<()> {
             std::fs::write(path, bytes).map_err(|e| format!("{}: {e}", path.display()))?;
         }
         println!(
-            "{name}: {:.2} ms, {} steps, x(stop) = {:e} m",
+            "{name}: {:.2} ms, {} steps, {} rhs evaluations, x(stop) = {:e} m",
             run.seconds * 1e3,
             fmt_count(run.steps),
+            fmt_count(run.rhs_evals),
             x.last().copied().unwrap_or(f64::NAN)
         );
         return Ok(());
