@@ -70,25 +70,25 @@ impl Eccentricity {
 /// Polach's creep-force law for a wheelset (SI units).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Polach {
-    /// Normal load on the wheelset (both wheels) Q [N].
+    /// Normal load on the wheelset (both wheels) Q \[N\].
     pub q: f64,
-    /// Friction coefficient at zero slip velocity μ0 [1].
+    /// Friction coefficient at zero slip velocity μ0 \[1\].
     pub mu0: f64,
-    /// Ratio A = μ∞/μ0 of the friction at infinite slip velocity [1].
+    /// Ratio A = μ∞/μ0 of the friction at infinite slip velocity \[1\].
     pub a_ratio: f64,
     /// Exponential decrease of friction with slip velocity B [s/m].
     pub b_decay: f64,
-    /// Reduction factor in the area of adhesion k_A [1].
+    /// Reduction factor in the area of adhesion k_A \[1\].
     pub k_a: f64,
-    /// Reduction factor in the area of slip k_S [1].
+    /// Reduction factor in the area of slip k_S \[1\].
     pub k_s: f64,
-    /// Shear modulus of wheel and rail G [Pa].
+    /// Shear modulus of wheel and rail G \[Pa\].
     pub g_mod: f64,
-    /// Semi-axis of the contact ellipse in the rolling direction a [m].
+    /// Semi-axis of the contact ellipse in the rolling direction a \[m\].
     pub semi_a: f64,
-    /// Lateral semi-axis of the contact ellipse b [m].
+    /// Lateral semi-axis of the contact ellipse b \[m\].
     pub semi_b: f64,
-    /// Kalker's longitudinal creepage coefficient c11 for b/a and Poisson's ratio [1].
+    /// Kalker's longitudinal creepage coefficient c11 for b/a and Poisson's ratio \[1\].
     pub c11: f64,
     /// Regularization speed of the creepage v_ε [m/s] (`docs/physics.md` §14.3).
     pub v_reg: f64,
@@ -133,12 +133,12 @@ impl Polach {
         }
     }
 
-    /// Kalker's linear creep coefficient of the wheelset, 2 G a b c11 [N] (two wheels).
+    /// Kalker's linear creep coefficient of the wheelset, 2 G a b c11 \[N\] (two wheels).
     pub fn kalker(&self) -> f64 {
         2.0 * self.g_mod * self.semi_a * self.semi_b * self.c11
     }
 
-    /// The law's slope at zero creepage, (k_A + k_S)/2 · 2 G a b c11 [N].
+    /// The law's slope at zero creepage, (k_A + k_S)/2 · 2 G a b c11 \[N\].
     pub fn linear_coefficient(&self) -> f64 {
         0.5 * (self.k_a + self.k_s) * self.kalker()
     }

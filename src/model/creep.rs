@@ -33,13 +33,13 @@ pub struct Kinetics<S> {
     pub w_dot: S,
     /// Contact force F [N] (on the wheel, forward).
     pub f: S,
-    /// Wheel angle φ [rad].
+    /// Wheel angle φ \[rad\].
     pub phi: S,
     /// Wheel angular speed Ω [rad/s].
     pub omega: S,
     /// Slip velocity w = RΩ − x2' [m/s].
     pub w: S,
-    /// Regularized creepage [1].
+    /// Regularized creepage \[1\].
     pub creepage: S,
 }
 
@@ -127,11 +127,11 @@ pub fn rhs_of<S: Transcendental>(p: &Params, d: &Derived, torque: S, y: &[S; N])
 /// The contact outputs beside the motion.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ContactOutputs<S = f64> {
-    /// Regularized creepage [1].
+    /// Regularized creepage \[1\].
     pub creepage: S,
     /// Slip velocity RΩ − x2' [m/s].
     pub slip_velocity: S,
-    /// F over the largest force the law transmits at the current slip velocity [1].
+    /// F over the largest force the law transmits at the current slip velocity \[1\].
     pub adhesion_utilization: S,
 }
 
@@ -216,13 +216,13 @@ pub fn energy(p: &Params, d: &Derived, y: &[f64; N]) -> f64 {
 /// The powers in the energy balance dE/dt = drive − damper − drag − creep + eccentric.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Powers {
-    /// M·Ω [W].
+    /// M·Ω \[W\].
     pub drive: f64,
-    /// k ẋ² [W].
+    /// k ẋ² \[W\].
     pub damper: f64,
-    /// c |v1|³ [W].
+    /// c |v1|³ \[W\].
     pub drag: f64,
-    /// F·w, dissipated in the contact [W].
+    /// F·w, dissipated in the contact \[W\].
     pub creep: f64,
     /// The paper's eccentric force times x2' (its work is not in E); 0 under
     /// `lagrangian`.

@@ -14,7 +14,7 @@ use super::solver::Solve;
 use super::taylor::{Pair, Pending, Taylor, TaylorSystem, Work};
 use dop853::{IntegrationError, Tolerance};
 
-/// Scale of the relative displacement for error control [m]: the GPE response is of
+/// Scale of the relative displacement for error control \[m\]: the GPE response is of
 /// order millimetres for every plausible parameter set.
 pub const X_SCALE: f64 = 1e-3;
 
@@ -243,17 +243,17 @@ impl TaylorSystem<4> for Equations<'_> {
 /// `du` parts for `S = Dual`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Outputs<S = f64> {
-    /// x = x2 − x1 [m].
+    /// x = x2 − x1 \[m\].
     pub x: S,
     /// ẋ [m/s].
     pub x_dot: S,
-    /// Contact force F [N].
+    /// Contact force F \[N\].
     pub f: S,
-    /// Bogie position [m].
+    /// Bogie position \[m\].
     pub x1: S,
     /// Bogie speed [m/s].
     pub v1: S,
-    /// Wheelset position [m].
+    /// Wheelset position \[m\].
     pub x2: S,
     /// Wheelset speed [m/s].
     pub v2: S,

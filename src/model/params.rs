@@ -7,13 +7,13 @@ use real_display::Short;
 /// Physical parameters (per wheelset). Defaults: a metro motor car, `docs/physics.md` §11.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
-    /// Bogie frame (+ carbody share) mass m1 [kg].
+    /// Bogie frame (+ carbody share) mass m1 \[kg\].
     pub m1: f64,
-    /// Wheelset mass m2 [kg].
+    /// Wheelset mass m2 \[kg\].
     pub m2: f64,
     /// Wheelset polar inertia Θ incl. reduced drive inertia [kg m²].
     pub theta: f64,
-    /// Rolling radius R [m].
+    /// Rolling radius R \[m\].
     pub r: f64,
     /// Longitudinal stiffness s [N/m].
     pub s: f64,
@@ -21,7 +21,7 @@ pub struct Params {
     pub k: f64,
     /// Air drag coefficient c [kg/m].
     pub c: f64,
-    /// Gravity point eccentricity e [m].
+    /// Gravity point eccentricity e \[m\].
     pub e: f64,
     /// The wheel/rail contact model (pure rolling by default).
     pub contact: Contact,
@@ -200,11 +200,11 @@ pub type Torque = dop853::Ramp;
 pub struct Initial {
     /// Bogie speed v1(0) [m/s].
     pub v0: f64,
-    /// x(0) = x2(0) − x1(0) [m].
+    /// x(0) = x2(0) − x1(0) \[m\].
     pub x0: f64,
     /// ẋ(0) [m/s].
     pub xdot0: f64,
-    /// Wheel angle φ(0) [rad].
+    /// Wheel angle φ(0) \[rad\].
     pub phi0: f64,
 }
 

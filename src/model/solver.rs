@@ -100,9 +100,9 @@ pub struct AllOutputs {
     pub motion: Outputs,
     /// Fundamental-motion speed [m/s].
     pub v_fund: f64,
-    /// Formula (17)'s amplitude of x at `v_fund` [m].
+    /// Formula (17)'s amplitude of x at `v_fund` \[m\].
     pub x_amplitude: f64,
-    /// The contact-force amplitude that goes with it [N].
+    /// The contact-force amplitude that goes with it \[N\].
     pub f_amplitude: f64,
     /// Creepage, slip velocity and adhesion utilization.
     pub contact: ContactOutputs,

@@ -246,7 +246,7 @@ impl<const N: usize> Pending<N> {
 /// shortened to land on an end time or at a sign change).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Taylor<const N: usize> {
-    /// The last step the coefficients allowed (before any shortening) [s].
+    /// The last step the coefficients allowed (before any shortening) \[s\].
     pub h: f64,
     /// The order of the last step.
     pub order: u64,

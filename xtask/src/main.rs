@@ -662,6 +662,10 @@ fn study(args: &[String]) -> ExitCode {
 fn test() -> Result {
     prerequisites()?;
     run(cargo().args(["test", "--workspace", "--all-targets"]))?;
+    // Every doc comment renders: a unit such as [m] read as a broken link fails here.
+    run(cargo()
+        .env("RUSTDOCFLAGS", "-D warnings")
+        .args(["doc", "--no-deps", "--workspace"]))?;
     // Lint and type checks of all of python/, the package and its tests (seconds; the
     // caches live in target/).
     let (package, tests) = (

@@ -178,13 +178,13 @@ pub struct ModelExchange {
 /// `DefaultExperiment`; each attribute `None` when absent (all of them without the element).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct DefaultExperiment {
-    /// `startTime` [s].
+    /// `startTime` \[s\].
     pub start_time: Option<f64>,
-    /// `stopTime` [s].
+    /// `stopTime` \[s\].
     pub stop_time: Option<f64>,
     /// `tolerance` (relative).
     pub tolerance: Option<f64>,
-    /// `stepSize` [s].
+    /// `stepSize` \[s\].
     pub step_size: Option<f64>,
 }
 

@@ -149,6 +149,12 @@ fn var_info(d: &Description, v: &Variable) -> String {
     )
 }
 
+/// A description's text as doc-comment text: brackets escaped, so that a unit such as
+/// "[s]" is not read as a link.
+fn doc_text(text: &str) -> String {
+    text.replace('[', "\\[").replace(']', "\\]")
+}
+
 /// `vr::<name>`, the value reference of every variable.
 fn vr_module(d: &Description) -> String {
     let consts: String = d
@@ -159,7 +165,7 @@ fn vr_module(d: &Description) -> String {
                 "    /// `{name}`: {description}\n    pub const {ident}: u32 = {vr};\n",
                 name = v.name,
                 ident = ident(&v.name),
-                description = v.description,
+                description = doc_text(&v.description),
                 vr = v.value_reference
             )
         })
@@ -259,9 +265,9 @@ fn variables_struct(d: &Description) -> String {
     let fields: String = fields(d)
         .map(|v| {
             format!(
-                "    /// {description} [{unit}]\n    pub {name}: {ty},\n",
-                description = v.description,
-                unit = v.unit.as_deref().unwrap_or("-"),
+                "    /// {description} \\[{unit}\\]\n    pub {name}: {ty},\n",
+                description = doc_text(&v.description),
+                unit = doc_text(v.unit.as_deref().unwrap_or("-")),
                 name = ident(&v.name),
                 ty = rust_type(v)
             )

@@ -1,6 +1,6 @@
 //! The C boundary. Every exported function is a few lines between one shared prologue
 //! ([`call`]: panic guard, instance pointer check, allowed-states mask) and epilogue
-//! (status mapping and logging). [`export_fmi2!`] stamps out the `extern "C"` symbols
+//! (status mapping and logging). [`export_fmi2!`](crate::export_fmi2) stamps out the `extern "C"` symbols
 //! for one model and checks each signature against the standard header's function type.
 //!
 //! Architecture invariants: no panic unwinds out of an exported function (each runs in

@@ -26,13 +26,13 @@ pub struct Params {
     pub v_target: f64,
     /// Ramp rate, > 0 [m/s²].
     pub a_ref: f64,
-    /// Start of the ramp [s].
+    /// Start of the ramp \[s\].
     pub t_start: f64,
     /// Proportional gain [N m per m/s].
     pub k_p: f64,
-    /// Integral time [s].
+    /// Integral time \[s\].
     pub t_i: f64,
-    /// Anti-windup tracking time [s].
+    /// Anti-windup tracking time \[s\].
     pub t_t: f64,
     /// Upper torque limit [N m].
     pub torque_max: f64,
@@ -40,7 +40,7 @@ pub struct Params {
     pub torque_min: f64,
     /// Torque-rate limit [N m/s].
     pub torque_rate_max: f64,
-    /// Torque-loop time constant [s].
+    /// Torque-loop time constant \[s\].
     pub tau: f64,
 }
 
