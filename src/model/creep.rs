@@ -347,16 +347,15 @@ impl CreepSolver {
 
 impl Solve for CreepSolver {
     #[inline(never)]
-    fn advance(
+    fn advance_unanswered(
         &mut self,
         p: &Params,
         d: &Derived,
-        torque: impl Into<Torque>,
+        torque: Torque,
         rtol: f64,
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
-        let torque = torque.into();
         let (t0, saved) = (*t, self.fundamental);
         let mut tf = t0;
         self.fundamental

@@ -521,26 +521,8 @@ impl ExactSolver {
 }
 
 impl Solve for ExactSolver {
-    fn advance(
-        &mut self,
-        p: &Params,
-        d: &Derived,
-        torque: impl Into<Torque>,
-        rtol: f64,
-        t: &mut f64,
-        t_end: f64,
-    ) -> Result<(), IntegrationError> {
-        let torque = torque.into();
-        if self.answer(torque, rtol, *t, t_end) {
-            *t = t_end;
-            return Ok(());
-        }
-        // A held torque (and the tolerance) keys the pending Taylor step: while they
-        // stay, its polynomial answers the next communication points.
-        self.step_from(p, d, torque, torque.held_key(rtol), rtol, t, t_end)
-    }
-
-    /// [`Solve::advance`] past its `answer`.
+    /// A held torque (and the tolerance) keys the pending Taylor step: while they stay,
+    /// its polynomial answers the next communication points.
     #[inline]
     fn advance_unanswered(
         &mut self,

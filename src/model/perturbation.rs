@@ -581,25 +581,7 @@ impl PerturbationSolver {
 }
 
 impl Solve for PerturbationSolver {
-    fn advance(
-        &mut self,
-        p: &Params,
-        d: &Derived,
-        torque: impl Into<Torque>,
-        rtol: f64,
-        t: &mut f64,
-        t_end: f64,
-    ) -> Result<(), IntegrationError> {
-        let torque = torque.into();
-        if self.answer(torque, rtol, *t, t_end) {
-            *t = t_end;
-            return Ok(());
-        }
-        // A held torque (and the tolerance) keys the pending Taylor step.
-        self.step_to(p, d, torque, torque.held_key(rtol), rtol, t, t_end)
-    }
-
-    /// [`Solve::advance`] past its `answer`.
+    /// A held torque (and the tolerance) keys the pending Taylor step.
     #[inline]
     fn advance_unanswered(
         &mut self,

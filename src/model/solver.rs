@@ -141,7 +141,9 @@ impl AllOutputs {
 /// dispatches each method once.
 pub trait Solve {
     /// Advances from `t` to `t_end`. On failure the state and `t` are left at the last
-    /// accepted step.
+    /// accepted step. The step [`Solve::answer`] says needs no computation is taken
+    /// there; every other by [`Solve::advance_unanswered`].
+    #[inline]
     fn advance(
         &mut self,
         p: &Params,
@@ -150,20 +152,26 @@ pub trait Solve {
         rtol: f64,
         t: &mut f64,
         t_end: f64,
-    ) -> Result<(), IntegrationError>;
+    ) -> Result<(), IntegrationError> {
+        let torque = torque.into();
+        if self.answer(torque, rtol, *t, t_end) {
+            *t = t_end;
+            return Ok(());
+        }
+        self.advance_unanswered(p, d, torque, rtol, t, t_end)
+    }
     /// Whether the step from `t` to `t_end` under `torque` (held or ramped) and `rtol`
     /// needs no computation (the solver's kept step answers `t_end`, and the state is
-    /// now lazily there), as [`Solve::advance`] would find: the common case of a run,
-    /// tested apart so that it stays a few comparisons. By default, never.
+    /// now lazily there): the common case of a run, tested apart so that it stays a
+    /// few comparisons. By default, never.
     #[inline]
     fn answer(&mut self, torque: Torque, rtol: f64, t: f64, t_end: f64) -> bool {
         let _ = (torque, rtol, t, t_end);
         false
     }
-    /// [`Solve::advance`] for a step [`Solve::answer`] has just said no to (the caller
-    /// tested its common case apart): a solver whose `advance` begins with that test
-    /// skips it here. By default `advance`.
-    #[inline]
+    /// The step from `t` to `t_end` that [`Solve::answer`] has said no to (the caller
+    /// tested the common case apart): what each solver computes. On failure as
+    /// [`Solve::advance`].
     fn advance_unanswered(
         &mut self,
         p: &Params,
@@ -172,9 +180,7 @@ pub trait Solve {
         rtol: f64,
         t: &mut f64,
         t_end: f64,
-    ) -> Result<(), IntegrationError> {
-        self.advance(p, d, torque, rtol, t, t_end)
-    }
+    ) -> Result<(), IntegrationError>;
     /// The motion outputs at the current state, for the torque at this instant (which
     /// only F follows directly: the other outputs are functions of the solver's state,
     /// the steady state's holding the torque of the step that ended here).

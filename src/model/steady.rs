@@ -218,16 +218,15 @@ impl SteadySolver {
 impl Solve for SteadySolver {
     /// Advances the fundamental motion from t to t_end, and holds the torque where the
     /// step ended (at the last accepted time if it failed) with its rate.
-    fn advance(
+    fn advance_unanswered(
         &mut self,
         p: &Params,
         d: &Derived,
-        torque: impl Into<Torque>,
+        torque: Torque,
         rtol: f64,
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
-        let torque = torque.into();
         let result = self.motion.advance(p, d, torque, rtol, t, t_end);
         self.torque = torque.at(*t);
         self.torque_rate = torque.rate;
