@@ -11,7 +11,7 @@ use super::fundamental::{propagate, propagates_over_any_span, FundamentalMotion}
 use super::params::{Derived, Initial, Params, Torque};
 use super::series::{sign, LEN, RECIP};
 use super::solver::Solve;
-use super::taylor::{Pair, Pending, Taylor, TaylorSystem, Work};
+use super::taylor::{Pair, Taylor, TaylorSystem, Work};
 use dop853::{IntegrationError, Tolerance};
 
 /// Scale of the relative displacement for error control \[m\]: the GPE response is of
@@ -358,25 +358,14 @@ impl ExactSolver {
 
     /// The state (x1, v1, x, ẋ) now.
     pub fn state(&self) -> [f64; 4] {
-        match self.lazy() {
-            Some((pd, tau)) => pd.at(tau),
-            None => self.y,
-        }
+        self.integrator.state_of(&self.y, self.lazy, self.time)
     }
 
     /// Component `i` of the state now (bit for bit that of [`ExactSolver::state`]).
     #[inline(always)]
     fn component(&self, i: usize) -> f64 {
-        match self.lazy() {
-            Some((pd, tau)) => pd.component_at(i, tau),
-            None => self.y[i],
-        }
-    }
-
-    /// The pending step and the time into it, while the state is lazy.
-    fn lazy(&self) -> Option<(&Pending<4>, f64)> {
-        let pd = self.integrator.pending.as_ref().filter(|_| self.lazy)?;
-        Some((pd, self.time - pd.t0))
+        self.integrator
+            .component_of(&self.y, self.lazy, self.time, i)
     }
 
     /// The fundamental motion's (v, s) at time `t` (not before its own time), `None`

@@ -29,7 +29,7 @@ use super::fundamental::acceleration;
 use super::params::{Derived, Initial, Params, Torque};
 use super::series::{sign, LEN, RECIP};
 use super::solver::Solve;
-use super::taylor::{Pair, Pending, Taylor, TaylorSystem, Work};
+use super::taylor::{Pair, Taylor, TaylorSystem, Work};
 use dop853::{same_key, IntegrationError, Tolerance};
 use real_display::Short;
 
@@ -503,25 +503,14 @@ impl PerturbationSolver {
 
     /// The augmented state now.
     pub fn state(&self) -> [f64; N] {
-        match self.lazy() {
-            Some((pd, tau)) => pd.at(tau),
-            None => self.y,
-        }
+        self.integrator.state_of(&self.y, self.lazy, self.time)
     }
 
     /// Component `i` of the state now (bit for bit that of [`PerturbationSolver::state`]).
     #[inline(always)]
     fn component(&self, i: usize) -> f64 {
-        match self.lazy() {
-            Some((pd, tau)) => pd.component_at(i, tau),
-            None => self.y[i],
-        }
-    }
-
-    /// The pending step and the time into it, while the state is lazy.
-    fn lazy(&self) -> Option<(&Pending<N>, f64)> {
-        let pd = self.integrator.pending.as_ref().filter(|_| self.lazy)?;
-        Some((pd, self.time - pd.t0))
+        self.integrator
+            .component_of(&self.y, self.lazy, self.time, i)
     }
 
     fn series<'a>(&self, p: &'a Params, d: &'a Derived) -> Series<'a> {

@@ -589,6 +589,32 @@ impl<const N: usize> Taylor<N> {
         })
     }
 
+    /// The state of a solver that keeps `y` and this integrator: `y`, or while the
+    /// state is `lazy` the pending step's polynomial at `time` (where the solver's last
+    /// advance ended).
+    pub fn state_of(&self, y: &[f64; N], lazy: bool, time: f64) -> [f64; N] {
+        match self.lazy_at(lazy, time) {
+            Some((pd, tau)) => pd.at(tau),
+            None => *y,
+        }
+    }
+
+    /// Component `i` of [`Taylor::state_of`] (bit for bit), alone.
+    #[inline(always)]
+    pub fn component_of(&self, y: &[f64; N], lazy: bool, time: f64, i: usize) -> f64 {
+        match self.lazy_at(lazy, time) {
+            Some((pd, tau)) => pd.component_at(i, tau),
+            None => y[i],
+        }
+    }
+
+    /// The pending step and the time into it, while a solver's state is lazy.
+    #[inline(always)]
+    fn lazy_at(&self, lazy: bool, time: f64) -> Option<(&Pending<N>, f64)> {
+        let pd = self.pending.as_ref().filter(|_| lazy)?;
+        Some((pd, time - pd.t0))
+    }
+
     /// The pending step, if it answers the span `t ..= t_end` for a call with these
     /// inputs without a new step (what [`Taylor::integrate`] would then evaluate).
     #[inline(always)]
