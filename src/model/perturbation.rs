@@ -468,11 +468,6 @@ pub struct PerturbationSolver {
     pub integrator: Taylor<N>,
     /// Which expansion.
     pub expansion: Expansion,
-    /// The held torque and tolerance of the last step, bit for bit (`None` after a
-    /// ramp): while the next step's are the same, the Taylor steps are the method's
-    /// full steps and the pending one's polynomial answers the communication points.
-    /// Set to `None` it makes the next step a restart.
-    pub key: Option<[f64; 2]>,
     /// The time the state stands at (where the last advance ended).
     pub time: f64,
     /// Whether the state is the pending step's polynomial at `time`, not yet evaluated
@@ -495,7 +490,6 @@ impl PerturbationSolver {
             y,
             integrator: Taylor::default(),
             expansion,
-            key: None,
             time: 0.0,
             lazy: false,
         }
@@ -535,7 +529,10 @@ impl PerturbationSolver {
         t: &mut f64,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
-        let same = same_key(key, self.key);
+        // The integrator keeps the last step's key (held torque and tolerance, bit for
+        // bit; `None` after a ramp): while the next step's is the same, the steps are
+        // the method's full steps and the pending one answers the points.
+        let same = same_key(key, self.integrator.inputs);
         let eq = Equations::new(self.series(p, d), torque);
         let r = if same && self.integrator.runs_out(key, *t, t_end) {
             // The common step of a run under a held torque: the next step starts at the
@@ -550,7 +547,6 @@ impl PerturbationSolver {
                 self.integrator.inputs = None;
             }
             self.y = self.state();
-            self.key = key;
             self.integrator.integrate_lazily(
                 &eq,
                 t,
@@ -589,7 +585,7 @@ impl Solve for PerturbationSolver {
     #[inline]
     fn answer(&mut self, torque: Torque, rtol: f64, t: f64, t_end: f64) -> bool {
         let key = torque.held_key(rtol);
-        if same_key(key, self.key) && self.integrator.answering(key, t, t_end).is_some() {
+        if self.integrator.answering(key, t, t_end).is_some() {
             (self.lazy, self.time) = (true, t_end);
             return true;
         }
@@ -863,7 +859,7 @@ mod tests {
             let mut out = Vec::new();
             for k in 1..=n {
                 if restart_every_step {
-                    s.key = None;
+                    s.integrator.inputs = None;
                 }
                 s.advance(&p, &d, 1500.0, rtol, &mut t, k as f64 * h)
                     .unwrap();

@@ -410,8 +410,8 @@ impl Solver {
     /// integrator's memory ([`Dop853::to_words`], [`Taylor::to_words`]); the exact
     /// solver's since when its companion has waited (a flag, then time and torque) and
     /// the time its state stands at and whether that state is the pending step's there;
-    /// the perturbation solver's input key (a flag, then torque and tolerance), time and
-    /// lazy flag likewise; the steady state's held torque and rate.
+    /// the perturbation solver's time and lazy flag likewise (its input key is its
+    /// integrator's); the steady state's held torque and rate.
     pub fn to_words(&self, out: &mut impl FnMut(u64)) {
         out(self.code());
         let ode = |y: &[f64], ig: [u64; 4], out: &mut dyn FnMut(u64)| {
@@ -433,10 +433,6 @@ impl Solver {
             Solver::Perturbation(s) => {
                 s.y.iter().for_each(|x| out(x.to_bits()));
                 s.integrator.to_words(out);
-                out(s.key.is_some() as u64);
-                if let Some(k) = s.key {
-                    k.iter().for_each(|x| out(x.to_bits()));
-                }
                 out(s.time.to_bits());
                 out(s.lazy as u64);
             }
@@ -560,7 +556,6 @@ impl Solver {
                     } else {
                         Expansion::Corrected
                     },
-                    key: None,
                     time: 0.0,
                     lazy: false,
                 };
@@ -571,11 +566,6 @@ impl Solver {
                     1 => Ok(true),
                     f => Err(invalid(format!("{what} flag {f}"))),
                 };
-                if flag(next()?, "input-key")? {
-                    let mut k = [0.0; 2];
-                    reals(&mut k, next)?;
-                    s.key = Some(k);
-                }
                 let mut time = [0.0; 1];
                 reals(&mut time, next)?;
                 s.time = time[0];

@@ -11,7 +11,9 @@ const MAGIC: &[u8; 8] = b"FMI2STAT";
 // and the solver's state tagged with its kind.
 // 3: the exact solver's Taylor integrator (its pending step) in place of DOP853's memory.
 // 4: the exact solver's fundamental-motion companion says since when it waits.
-const FORMAT_VERSION: u32 = 4;
+// 5: the perturbation solvers' Taylor integrator (its pending step, its input key) in
+// place of DOP853's memory and dense step.
+const FORMAT_VERSION: u32 = 5;
 
 /// Why a serialized state was refused.
 #[derive(Debug, Clone, PartialEq)]
