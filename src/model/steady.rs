@@ -132,19 +132,21 @@ pub fn evaluate<S: Scalar>(
     s: S,
 ) -> Outputs<S> {
     let r = p.r;
-    let mu1 = p.m1 / d.total_mass;
     let mu2 = d.m2_eff / d.total_mass;
-    let a = acceleration(p, d, held, v);
+    let Harmonic {
+        mu1,
+        a,
+        xbar,
+        theta,
+        amp,
+        sin_psi,
+        cos_psi,
+    } = harmonic(p, d, held, v, s);
     let a_dot = jerk(p, d, held, held_rate, v);
-    let xbar = mean_offset(p, d, a, v);
     let xbar_dot = a_dot / d.omega1_sq + v.abs() * a * (2.0 * d.delta / (r * d.omega1_sq));
-    let theta = (s + xbar * mu1) / r;
     let theta_dot = (v + xbar_dot * mu1) / r;
-    let amp = x_amplitude(p, d, v);
     let amp_v = x_amplitude_derivative(p, d, v);
-    let phi = phase(p, d, v);
     let phi_v = phase_derivative(p, d, v);
-    let (sin_psi, cos_psi) = (theta - phi).sin_cos();
     let x = xbar + amp * cos_psi;
     let x_dot = xbar_dot + amp_v * a * cos_psi - amp * sin_psi * (theta_dot - phi_v * a);
     let (sin_t, cos_t) = theta.sin_cos();
@@ -169,20 +171,47 @@ pub fn evaluate<S: Scalar>(
     }
 }
 
-/// The relative displacement x of [`evaluate`] alone, by the same operations (the same
-/// bits): the mean offset and the harmonic of (17), without the centre of mass, the
-/// speeds and the contact force, whose sines and cosines cost most of a full
-/// evaluation.
-pub fn relative_displacement(p: &Params, d: &Derived, held: f64, v: f64, s: f64) -> f64 {
+/// What x and the rest of [`evaluate`] share: μ1, the fundamental acceleration a under
+/// the held torque, the mean offset x̄, the wheel angle θ, (17)'s amplitude, and the
+/// sine and cosine of θ − φ.
+struct Harmonic<S> {
+    mu1: f64,
+    a: S,
+    xbar: S,
+    theta: S,
+    amp: S,
+    sin_psi: S,
+    cos_psi: S,
+}
+
+/// [`Harmonic`] at fundamental speed `v` and position `s`.
+#[inline(always)]
+fn harmonic<S: Scalar>(p: &Params, d: &Derived, held: S, v: S, s: S) -> Harmonic<S> {
     let mu1 = p.m1 / d.total_mass;
     let a = acceleration(p, d, held, v);
     let xbar = mean_offset(p, d, a, v);
     let theta = (s + xbar * mu1) / p.r;
     let amp = x_amplitude(p, d, v);
     let phi = phase(p, d, v);
-    // Scalar's (libm's, the same on every platform), not std's inherent method.
-    let (_, cos_psi) = Scalar::sin_cos(theta - phi);
-    xbar + amp * cos_psi
+    let (sin_psi, cos_psi) = (theta - phi).sin_cos();
+    Harmonic {
+        mu1,
+        a,
+        xbar,
+        theta,
+        amp,
+        sin_psi,
+        cos_psi,
+    }
+}
+
+/// The relative displacement x of [`evaluate`] alone (the same operations: the same
+/// bits): the mean offset and the harmonic of (17), without the centre of mass, the
+/// speeds and the contact force, whose sines and cosines cost most of a full
+/// evaluation.
+pub fn relative_displacement(p: &Params, d: &Derived, held: f64, v: f64, s: f64) -> f64 {
+    let h = harmonic(p, d, held, v, s);
+    h.xbar + h.amp * h.cos_psi
 }
 
 /// The steady-state solver: the fundamental motion (closed-form steps, or DOP853 where
