@@ -314,6 +314,12 @@ pub struct FmuState<M: Model> {
     model: M,
 }
 
+/// A communication step size in (0, f64::MAX] (two comparisons, false for NaN).
+#[inline(always)]
+fn valid_step_size(h: f64) -> bool {
+    h > 0.0 && h <= f64::MAX
+}
+
 #[inline]
 fn check_finite(function: &str, name: &str, v: f64) -> CallResult {
     if v.is_finite() {
@@ -749,10 +755,9 @@ impl<M: Model> Instance<M> {
 
     #[inline]
     fn check_settable(&self, info: &VarInfo, function: &str) -> CallResult {
-        // An input outside initialization: the hot path of a coupled run.
-        if info.causality == vars::Causality::Input
-            && !matches!(self.state, State::Instantiated | State::InitializationMode)
-        {
+        // An input is settable wherever fmi2SetReal is (the state mask has said so):
+        // the hot path of a coupled run.
+        if info.causality == vars::Causality::Input {
             return Ok(());
         }
         self.check_settable_in_full(info, function)
@@ -994,10 +999,8 @@ impl<M: Model> Instance<M> {
         // a valid step size, at the FMU's time, nothing to refresh, no input ramping,
         // no solver log, and the model's own common case (see [`Model::do_step`]).
         let t_end = current + h;
-        let slack = 1e-9 * (1.0 + self.run.time.abs());
-        if h > 0.0
-            && h <= f64::MAX
-            && (current - self.run.time).abs() <= slack
+        if valid_step_size(h)
+            && self.at_time(current)
             && t_end > self.run.time
             && !self.stale
             && !self.run.ramping
@@ -1015,20 +1018,24 @@ impl<M: Model> Instance<M> {
         self.do_step_in_full(current, h)
     }
 
+    /// Whether a step may start at `current`: the FMU's time within a rounding error
+    /// (1e-9 relative; false for a NaN or infinite `current`, which is off by NaN or
+    /// infinity).
+    #[inline(always)]
+    fn at_time(&self, current: f64) -> bool {
+        (current - self.run.time).abs() <= 1e-9 * (1.0 + self.run.time.abs())
+    }
+
     /// [`Instance::do_step`] past its common case: every check with its message.
     #[inline(never)]
     fn do_step_in_full(&mut self, current: f64, h: f64) -> CallResult {
-        // Two comparisons, false for NaN: h in (0, f64::MAX].
-        if !(h > 0.0 && h <= f64::MAX) {
+        if !valid_step_size(h) {
             return Err(error(format!(
                 "fmi2DoStep: communicationStepSize = {} is not allowed: it must be a finite number > 0",
                 Short(h)
             )));
         }
-        let slack = 1e-9 * (1.0 + self.run.time.abs());
-        // A NaN or infinite `current` is off by NaN or infinity.
-        let off = (current - self.run.time).abs();
-        if off > slack || off.is_nan() {
+        if !self.at_time(current) {
             return Err(error(format!(
                 "fmi2DoStep: currentCommunicationPoint = {} does not match the FMU's time {} \
                  (the step must start where the previous one ended)",
