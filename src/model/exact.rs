@@ -74,15 +74,28 @@ pub fn output_of<S: Scalar>(
     y: impl Fn(usize) -> S,
     m: Motion,
 ) -> S {
+    if let Some(i) = state_component(m) {
+        return y(i);
+    }
     match m {
-        Motion::X => y(2),
-        Motion::XDot => y(3),
         Motion::F => force_at(p, d, torque, &[y(0), y(1), y(2), y(3)]),
-        Motion::X1 => y(0),
-        Motion::V1 => y(1),
         Motion::X2 => y(0) + y(2),
         Motion::V2 => y(1) + y(3),
         Motion::WheelSpeed => (y(1) + y(3)) / p.r,
+        // (Answered above: `state_component` names these.)
+        Motion::X | Motion::XDot | Motion::X1 | Motion::V1 => unreachable!("a state component"),
+    }
+}
+
+/// The component of the state (x1, v1, x, ẋ) that output `m` is, if it is one.
+#[inline(always)]
+pub fn state_component(m: Motion) -> Option<usize> {
+    match m {
+        Motion::X1 => Some(0),
+        Motion::V1 => Some(1),
+        Motion::X => Some(2),
+        Motion::XDot => Some(3),
+        _ => None,
     }
 }
 
@@ -549,16 +562,12 @@ impl Solve for ExactSolver {
 
     #[inline(always)]
     fn output(&self, p: &Params, d: &Derived, torque: Torque, m: Motion) -> f64 {
-        // The outputs that are state components (those of `output_of`) in place: the
-        // component by a table, one Horner sum.
-        let i = match m {
-            Motion::X1 => 0,
-            Motion::V1 => 1,
-            Motion::X => 2,
-            Motion::XDot => 3,
-            _ => return output_of(p, d, torque.value, |i| self.component(i), m),
-        };
-        self.component(i)
+        // A state component in place (one Horner sum); the other formulas by
+        // `output_of`, through the same components.
+        match state_component(m) {
+            Some(i) => self.component(i),
+            None => output_of(p, d, torque.value, |i| self.component(i), m),
+        }
     }
 
     fn output_rates(&self, p: &Params, d: &Derived, torque: Torque) -> Outputs {
