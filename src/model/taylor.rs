@@ -694,6 +694,39 @@ impl<const N: usize> Taylor<N> {
         scales: &Scales<N>,
     ) -> Result<bool, IntegrationError> {
         debug_assert!(self.runs_out(self.inputs, *t, t_end));
+        if let (Some(pd), true) = (&self.pending, rtol >= f64::EPSILON) {
+            // `run`'s first pass: the step used up, its end the next step's start.
+            *y = pd.end;
+            *t = pd.t0 + pd.h;
+            self.full_step(sys, *t, y, bounds_for(rtol), scales, t_end)?;
+            // (A step was just stored.)
+            if let Some(pd) = &self.pending {
+                if t_end <= pd.t0 + pd.h {
+                    // (t_end > *t: the old step ended before t_end.)
+                    *t = t_end;
+                    return Ok(true);
+                }
+            }
+        }
+        let inputs = self.inputs;
+        self.run(sys, t, y, t_end, rtol, scales, inputs, true)
+    }
+
+    /// A full step of the method from (t, y), kept pending: the jet is built where it
+    /// is kept (a step is a kilobyte: no copies), over the used-up step's
+    /// coefficients. On a failure, or a step too short to move `t` before `t_end`,
+    /// nothing is pending.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn full_step<Sys: TaylorSystem<N>>(
+        &mut self,
+        sys: &Sys,
+        t: f64,
+        y: &[f64; N],
+        bounds: (usize, f64, f64, f64),
+        scales: &Scales<N>,
+        t_end: f64,
+    ) -> Result<(), IntegrationError> {
         let Taylor {
             h: last_h,
             order: last_order,
@@ -702,42 +735,30 @@ impl<const N: usize> Taylor<N> {
             scratch,
             ..
         } = self;
-        if let (Some(pd), true) = (pending.as_mut(), rtol >= f64::EPSILON) {
-            // `run`'s first pass: the step used up, its end the next step's start.
-            *y = pd.end;
-            *t = pd.t0 + pd.h;
-            let r = Self::step(
-                last_h,
-                last_order,
-                stats,
-                sys,
-                *t,
-                y,
-                bounds_for(rtol),
-                scales,
-                None,
-                pd,
-                &mut scratch.work,
-            );
-            let end = pd.t0 + pd.h;
-            let underflow = pd.h < t_end - *t && pd.h < resolvable(*t);
-            let h = pd.h;
-            if let Err(e) = r {
-                self.pending = None;
-                return Err(e);
-            }
-            if underflow {
-                self.pending = None;
-                return Err(IntegrationError::StepSizeUnderflow { t: *t, h });
-            }
-            if t_end <= end {
-                // (t_end > *t: the old step ended before t_end.)
-                *t = t_end;
-                return Ok(true);
-            }
+        let step = pending.get_or_insert_with(|| Pending::ZERO);
+        let r = Self::step(
+            last_h,
+            last_order,
+            stats,
+            sys,
+            t,
+            y,
+            bounds,
+            scales,
+            None,
+            step,
+            &mut scratch.work,
+        );
+        let h = step.h;
+        if let Err(e) = r {
+            self.pending = None;
+            return Err(e);
         }
-        let inputs = self.inputs;
-        self.run(sys, t, y, t_end, rtol, scales, inputs, true)
+        if h < t_end - t && h < resolvable(t) {
+            self.pending = None;
+            return Err(IntegrationError::StepSizeUnderflow { t, h });
+        }
+        Ok(())
     }
 
     /// [`Taylor::integrate`] (`lazy`: [`Taylor::integrate_lazily`]); `Ok(true)` when the
@@ -805,43 +826,18 @@ impl<const N: usize> Taylor<N> {
             }
             let left = t_end - *t;
             let b = *known.get_or_insert_with(bounds);
+            if reuse {
+                self.full_step(sys, *t, y, b, scales, t_end)?;
+                steps += 1;
+                continue;
+            }
             let Taylor {
                 h: last_h,
                 order: last_order,
                 stats,
-                pending,
                 scratch,
                 ..
             } = self;
-            if reuse {
-                // The jet is built where it is kept (a step is a kilobyte: no copies),
-                // over the used-up step's coefficients.
-                let step = pending.get_or_insert_with(|| Pending::ZERO);
-                let r = Self::step(
-                    last_h,
-                    last_order,
-                    stats,
-                    sys,
-                    *t,
-                    y,
-                    b,
-                    scales,
-                    None,
-                    step,
-                    &mut scratch.work,
-                );
-                steps += 1;
-                let h = step.h;
-                if let Err(e) = r {
-                    self.pending = None;
-                    return Err(e);
-                }
-                if h < left && h < resolvable(*t) {
-                    self.pending = None;
-                    return Err(IntegrationError::StepSizeUnderflow { t: *t, h });
-                }
-                continue;
-            }
             // A restart's step lands on t_end and is not kept: it is built in the
             // scratch storage.
             let step = &mut scratch.jet;
