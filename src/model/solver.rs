@@ -458,37 +458,6 @@ impl Solver {
         invalid: impl Fn(String) -> E,
     ) -> Result<Solver, E> {
         let code = next()?;
-        if code == CREEP_CODE {
-            let mut s = CreepSolver::default();
-            let mut y = [0.0; creep::N];
-            let mut w = [0u64; 4];
-            for x in y.iter_mut() {
-                *x = f64::from_bits(next()?);
-                if !x.is_finite() {
-                    return Err(invalid(format!("a solver state value is {}", Short(*x))));
-                }
-            }
-            s.y = y;
-            for x in &mut w {
-                *x = next()?;
-            }
-            s.integrator = Dop853::from_words(w).map_err(&invalid)?;
-            for x in s.fundamental.y.iter_mut() {
-                *x = f64::from_bits(next()?);
-                if !x.is_finite() {
-                    return Err(invalid(format!("a solver state value is {}", Short(*x))));
-                }
-            }
-            for x in &mut w {
-                *x = next()?;
-            }
-            s.fundamental.integrator = Dop853::from_words(w).map_err(&invalid)?;
-            return Ok(Solver::Creep(s));
-        }
-        let kind = SolverKind::ALL
-            .into_iter()
-            .find(|k| k.code() == code)
-            .ok_or_else(|| invalid(format!("solver state code {code}")))?;
         let reals = |y: &mut [f64], next: &mut dyn FnMut() -> Result<u64, E>| {
             for x in y.iter_mut() {
                 *x = f64::from_bits(next()?);
@@ -509,6 +478,36 @@ impl Solver {
             reals(y, next)?;
             dop853(next)
         };
+        // The time a Taylor solver's state stands at and whether it is the pending
+        // step's polynomial there (which the pending step must then answer).
+        let lazy_state = |answers: &dyn Fn(f64) -> bool,
+                          next: &mut dyn FnMut() -> Result<u64, E>|
+         -> Result<(f64, bool), E> {
+            let mut time = [0.0; 1];
+            reals(&mut time, next)?;
+            let lazy = match next()? {
+                0 => false,
+                1 if answers(time[0]) => true,
+                1 => {
+                    return Err(invalid(format!(
+                        "the state at t = {} is not the pending step's",
+                        Short(time[0])
+                    )))
+                }
+                f => return Err(invalid(format!("lazy-state flag {f}"))),
+            };
+            Ok((time[0], lazy))
+        };
+        if code == CREEP_CODE {
+            let mut s = CreepSolver::default();
+            s.integrator = ode(&mut s.y, next)?;
+            s.fundamental.integrator = ode(&mut s.fundamental.y, next)?;
+            return Ok(Solver::Creep(s));
+        }
+        let kind = SolverKind::ALL
+            .into_iter()
+            .find(|k| k.code() == code)
+            .ok_or_else(|| invalid(format!("solver state code {code}")))?;
         Ok(match kind {
             SolverKind::Exact => {
                 let mut s = ExactSolver::default();
@@ -524,27 +523,7 @@ impl Solver {
                     }
                     f => return Err(invalid(format!("fundamental-motion flag {f}"))),
                 };
-                let mut time = [0.0; 1];
-                reals(&mut time, next)?;
-                s.time = time[0];
-                s.lazy = match next()? {
-                    0 => false,
-                    1 => {
-                        let answered = s
-                            .integrator
-                            .pending
-                            .as_ref()
-                            .is_some_and(|pd| s.time >= pd.t0 && s.time <= pd.t0 + pd.h);
-                        if !answered {
-                            return Err(invalid(format!(
-                                "the state at t = {} is not the pending step's",
-                                Short(s.time)
-                            )));
-                        }
-                        true
-                    }
-                    f => return Err(invalid(format!("lazy-state flag {f}"))),
-                };
+                (s.time, s.lazy) = lazy_state(&|t| s.integrator.answering_time(t), next)?;
                 Solver::Exact(s)
             }
             SolverKind::Perturbation | SolverKind::PerturbationCorrected => {
@@ -561,26 +540,7 @@ impl Solver {
                 };
                 reals(&mut s.y, next)?;
                 s.integrator = Taylor::from_words(next, &invalid)?;
-                let flag = |w: u64, what: &str| match w {
-                    0 => Ok(false),
-                    1 => Ok(true),
-                    f => Err(invalid(format!("{what} flag {f}"))),
-                };
-                let mut time = [0.0; 1];
-                reals(&mut time, next)?;
-                s.time = time[0];
-                s.lazy = flag(next()?, "lazy-state")?;
-                let answered = s
-                    .integrator
-                    .pending
-                    .as_ref()
-                    .is_some_and(|pd| s.time >= pd.t0 && s.time <= pd.t0 + pd.h);
-                if s.lazy && !answered {
-                    return Err(invalid(format!(
-                        "the state at t = {} is not the pending step's",
-                        Short(s.time)
-                    )));
-                }
+                (s.time, s.lazy) = lazy_state(&|t| s.integrator.answering_time(t), next)?;
                 Solver::Perturbation(s)
             }
             SolverKind::SteadyState => {

@@ -615,6 +615,13 @@ impl<const N: usize> Taylor<N> {
         Some((pd, time - pd.t0))
     }
 
+    /// Whether the pending step covers time `t` (where a lazy state may stand on it).
+    pub fn answering_time(&self, t: f64) -> bool {
+        self.pending
+            .as_ref()
+            .is_some_and(|pd| t >= pd.t0 && t <= pd.t0 + pd.h)
+    }
+
     /// The pending step, if it answers the span `t ..= t_end` for a call with these
     /// inputs without a new step (what [`Taylor::integrate`] would then evaluate).
     #[inline(always)]
