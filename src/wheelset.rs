@@ -6,7 +6,7 @@ use std::fmt;
 use crate::model::contact::{Contact, Eccentricity, Polach};
 use crate::model::creep::{ContactOutputs, ContactQuantity};
 use crate::model::{
-    continuous, AllOutputs, Derived, ExactSolver, Initial, Motion, Params, Quantity, Solver,
+    continuous, exact, AllOutputs, Derived, ExactSolver, Initial, Motion, Params, Quantity, Solver,
     SolverKind, Torque,
 };
 use fmi_layer::snapshot::{DecodeError, Decoder, Encoder};
@@ -111,7 +111,7 @@ fn kind_of(v: &Variables) -> SolverKind {
 
 /// What output `vr` is (the one mapping from outputs to value references, used for the
 /// values and for their derivatives).
-fn quantity(vr: u32) -> Option<Quantity> {
+const fn quantity(vr: u32) -> Option<Quantity> {
     use Motion::*;
     Some(match vr {
         vr::x => Quantity::Motion(X),
@@ -131,6 +131,33 @@ fn quantity(vr: u32) -> Option<Quantity> {
         _ => return None,
     })
 }
+
+/// How many value references [`STATE_COMPONENT_OF`] covers (every output's).
+const COVERED: usize = 64;
+const _: () = {
+    let mut i = 0;
+    while i < variables::OUTPUTS.len() {
+        assert!((variables::OUTPUTS[i] as usize) < COVERED);
+        i += 1;
+    }
+};
+
+/// For each value reference, the exact solver's state component that output is
+/// ([`exact::state_component`] of its [`quantity`]), or `u8::MAX`: the common read of
+/// a run is then one table read, not the match on the reference.
+static STATE_COMPONENT_OF: [u8; COVERED] = {
+    let mut t = [u8::MAX; COVERED];
+    let mut vr = 0;
+    while vr < COVERED {
+        if let Some(Quantity::Motion(m)) = quantity(vr as u32) {
+            if let Some(i) = exact::state_component(m) {
+                t[vr] = i as u8;
+            }
+        }
+        vr += 1;
+    }
+    t
+};
 
 /// The value of output `vr` in `o`.
 fn output_field(o: &AllOutputs, vr: u32) -> Option<f64> {
@@ -152,6 +179,16 @@ impl WheelsetBogie {
                 time: t,
                 message: e.to_string(),
             })
+    }
+
+    /// [`Model::output`] past its common read: any output of any solver.
+    #[inline(never)]
+    fn output_of(&self, run: &Run, vr: u32) -> f64 {
+        // The layer asks only for the generated OUTPUTS, each of which is a quantity.
+        match quantity(vr) {
+            Some(q) => self.solver.output(&self.p, &self.d, || self.torque(run), q),
+            None => f64::NAN,
+        }
     }
 
     /// The torque from now on: its value and the rate the importer gave for this step.
@@ -229,13 +266,16 @@ impl Model for WheelsetBogie {
         self.update_outputs(run);
     }
 
-    // One function per read, holding the whole formula of the common outputs.
+    // One function per read: a state component of the exact solver (the common read)
+    // in a table read and a Horner sum, any other read out of line.
     #[inline(never)]
     fn output(&self, run: &Run, vr: u32) -> f64 {
-        // The layer asks only for the generated OUTPUTS, each of which is a quantity.
-        match quantity(vr) {
-            Some(q) => self.solver.output(&self.p, &self.d, || self.torque(run), q),
-            None => f64::NAN,
+        match STATE_COMPONENT_OF.get(vr as usize) {
+            Some(&i) if i < 4 => match self.solver.exact_component(i as usize) {
+                Some(x) => x,
+                None => self.output_of(run, vr),
+            },
+            _ => self.output_of(run, vr),
         }
     }
 

@@ -37,19 +37,22 @@ pub fn contact_force<S: Scalar>(p: &Params, torque: S, a2: S) -> S {
     torque / p.r - a2 * (p.theta / (p.r * p.r))
 }
 
-/// One output of the motion (the fields of [`Outputs`]).
+/// One output of the motion (the fields of [`Outputs`]). The four state components
+/// come first, each numbered as its component (x1, v1, x, ẋ): [`state_component`] is
+/// then one comparison.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
 pub enum Motion {
+    /// Bogie position.
+    X1 = 0,
+    /// Bogie speed.
+    V1 = 1,
     /// x = x2 − x1.
-    X,
+    X = 2,
     /// ẋ.
-    XDot,
+    XDot = 3,
     /// The contact force F.
     F,
-    /// Bogie position.
-    X1,
-    /// Bogie speed.
-    V1,
     /// Wheelset position.
     X2,
     /// Wheelset speed.
@@ -89,13 +92,13 @@ pub fn output_of<S: Scalar>(
 
 /// The component of the state (x1, v1, x, ẋ) that output `m` is, if it is one.
 #[inline(always)]
-pub fn state_component(m: Motion) -> Option<usize> {
-    match m {
-        Motion::X1 => Some(0),
-        Motion::V1 => Some(1),
-        Motion::X => Some(2),
-        Motion::XDot => Some(3),
-        _ => None,
+pub const fn state_component(m: Motion) -> Option<usize> {
+    // (The discriminants of the components are their indices.)
+    let i = m as usize;
+    if i < 4 {
+        Some(i)
+    } else {
+        None
     }
 }
 
@@ -376,7 +379,7 @@ impl ExactSolver {
 
     /// Component `i` of the state now (bit for bit that of [`ExactSolver::state`]).
     #[inline(always)]
-    fn component(&self, i: usize) -> f64 {
+    pub fn component(&self, i: usize) -> f64 {
         self.integrator
             .component_of(&self.y, self.lazy, self.time, i)
     }

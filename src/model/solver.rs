@@ -366,6 +366,16 @@ impl Solver {
         }
     }
 
+    /// Component `i` of the exact solver's state (x1, v1, x, ẋ), its output
+    /// ([`super::exact::state_component`]) bit for bit; `None` under any other solver.
+    #[inline(always)]
+    pub fn exact_component(&self, i: usize) -> Option<f64> {
+        match self {
+            Solver::Exact(s) => Some(s.component(i)),
+            _ => None,
+        }
+    }
+
     /// [`Solver::output`] for any solver and output.
     #[inline(never)]
     fn any_output(&self, p: &Params, d: &Derived, torque: Torque, q: Quantity) -> f64 {
