@@ -270,22 +270,36 @@ impl Model for WheelsetBogie {
     // in a table read and a Horner sum, any other read out of line.
     #[inline(never)]
     fn output(&self, run: &Run, vr: u32) -> f64 {
+        // (`black_box` keeps `run` a pointer for the rare reads: without it the
+        // compiler passes the fields they use, loaded in fmi2GetReal's loop for every
+        // read.)
         match STATE_COMPONENT_OF.get(vr as usize) {
             Some(&i) if i < 4 => match self.solver.exact_component(i as usize) {
                 Some(x) => x,
-                None => self.output_of(run, vr),
+                None => self.output_of(std::hint::black_box(run), vr),
             },
-            _ => self.output_of(run, vr),
+            _ => self.output_of(std::hint::black_box(run), vr),
         }
     }
 
-    #[inline(always)]
     fn do_step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure> {
-        let torque = self.torque(run);
-        if self.solver.answer(torque, run.rtol, run.time, t_end) {
-            return Ok(());
-        }
+        // (The layer has asked `answers`.)
         self.step(run, t_end)
+    }
+
+    #[inline(always)]
+    fn answers(&mut self, run: &Run, t_end: f64) -> bool {
+        // Only under a held torque (the layer's common step has tested that already,
+        // and the test folds into its own).
+        if run.ramping() {
+            return false;
+        }
+        let torque = Torque {
+            value: self.v.M,
+            rate: 0.0,
+            t0: run.time,
+        };
+        self.solver.answer(torque, run.rtol, run.time, t_end)
     }
 
     fn derivative(&self, run: &Run, vr: u32, by: By) -> Result<f64, String> {

@@ -78,6 +78,13 @@ impl Run {
         self.rates.get(slot).copied().unwrap_or(0.0)
     }
 
+    /// Whether some input's rate is nonzero for the coming step (else every input is
+    /// held over it).
+    #[inline(always)]
+    pub fn ramping(&self) -> bool {
+        self.ramping
+    }
+
     /// Where real input `vr`'s rate is kept.
     #[inline]
     fn slot(&self, vr: u32) -> Option<usize> {
@@ -151,6 +158,16 @@ pub trait Model: Clone + Send + 'static {
     /// at `StepFailure::time`. (The layer then holds the inputs at their values where
     /// the step ended.) The state it leaves must be finite: outputs are checked when read.
     fn do_step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure>;
+    /// Whether the step from `run.time` to `t_end` needs no computation (a step the
+    /// model keeps answers `t_end` under the inputs of `run`), and if so stands there,
+    /// as [`Model::do_step`] would: the layer asks this before every step, and
+    /// [`Model::do_step`] only where it says no, so that the common step of a run is a
+    /// few comparisons. By default, never.
+    #[inline(always)]
+    fn answers(&mut self, run: &Run, t_end: f64) -> bool {
+        let _ = (run, t_end);
+        false
+    }
     /// The `order`-th time derivative (1 ≤ order ≤ maxOutputDerivativeOrder, checked by
     /// the layer) of the real output `vr` now, or, with `known` an input,
     /// ∂vr/∂known: from the model's formulas, not by finite differences.
@@ -1006,16 +1023,29 @@ impl<M: Model> Instance<M> {
             && !self.run.ramping
             && !self.logger.solver_on()
         {
-            match self.model.do_step(&self.run, t_end) {
-                Ok(()) => {
-                    self.run.time = t_end;
-                    self.last_successful_time = t_end;
-                    return Ok(());
-                }
-                Err(f) => return self.step_failed(current, t_end, f),
+            if self.model.answers(&self.run, t_end) {
+                self.run.time = t_end;
+                self.last_successful_time = t_end;
+                return Ok(());
             }
+            return self.do_step_unanswered(current, t_end);
         }
         self.do_step_in_full(current, h)
+    }
+
+    /// [`Instance::do_step`]'s common case where the model's kept step does not answer
+    /// the point: the model steps (out of line, so that the answered step stays a few
+    /// comparisons).
+    #[inline(never)]
+    fn do_step_unanswered(&mut self, current: f64, t_end: f64) -> CallResult {
+        match self.model.do_step(&self.run, t_end) {
+            Ok(()) => {
+                self.run.time = t_end;
+                self.last_successful_time = t_end;
+                Ok(())
+            }
+            Err(f) => self.step_failed(current, t_end, f),
+        }
     }
 
     /// Whether a step may start at `current`: the FMU's time within a rounding error
@@ -1045,10 +1075,12 @@ impl<M: Model> Instance<M> {
         }
         self.refresh("fmi2DoStep")?;
         let t_end = current + h;
-        if t_end > self.run.time {
+        if t_end > self.run.time && !self.model.answers(&self.run, t_end) {
             if let Err(f) = self.model.do_step(&self.run, t_end) {
                 return self.step_failed(current, t_end, f);
             }
+        }
+        if t_end > self.run.time {
             self.hold_inputs(t_end);
             self.run.time = t_end;
             // No output is computed here: each is computed, and checked to be finite,
