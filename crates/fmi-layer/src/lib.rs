@@ -1053,7 +1053,9 @@ impl<M: Model> Instance<M> {
     /// infinity).
     #[inline(always)]
     fn at_time(&self, current: f64) -> bool {
-        (current - self.run.time).abs() <= 1e-9 * (1.0 + self.run.time.abs())
+        // The same time exactly first (a master that adds up its steps as the FMU does).
+        current == self.run.time
+            || (current - self.run.time).abs() <= 1e-9 * (1.0 + self.run.time.abs())
     }
 
     /// [`Instance::do_step`] past its common case: every check with its message.
