@@ -684,7 +684,28 @@ impl<M: Model> Instance<M> {
         }
         // The hot path of a run: outputs, each computed now; anything else (a
         // parameter, an input, a state derivative, an unknown reference) from the
-        // first such value on out of line.
+        // first such value on out of line. One value (a master reading each signal
+        // with its own call) without the loop.
+        if let ([vr], [out]) = (vrs, &mut *values) {
+            let x = match M::Variables::lookup(BaseType::Real, *vr) {
+                Some(info) if info.causality == vars::Causality::Output => {
+                    self.model.output(&self.run, *vr)
+                }
+                _ => f64::NAN,
+            };
+            if x.is_finite() {
+                *out = x;
+                return Ok(());
+            }
+            return self.get_real_in_run(vrs, values);
+        }
+        self.get_real_outputs(vrs, values)
+    }
+
+    /// [`Instance::get_real`] in a run, for several values (out of line, so that the
+    /// read of one keeps to a few registers).
+    #[inline(never)]
+    fn get_real_outputs(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult {
         for (i, (out, &vr)) in values.iter_mut().zip(vrs).enumerate() {
             let is_output = matches!(
                 M::Variables::lookup(BaseType::Real, vr),
