@@ -274,7 +274,7 @@ impl Model for WheelsetBogie {
         // compiler passes the fields they use, loaded in fmi2GetReal's loop for every
         // read.)
         match STATE_COMPONENT_OF.get(vr as usize) {
-            Some(&i) if i < 4 => match self.solver.exact_component(i as usize) {
+            Some(&i) if i < 4 => match self.solver.state_output(i as usize) {
                 Some(x) => x,
                 None => self.output_of(std::hint::black_box(run), vr),
             },

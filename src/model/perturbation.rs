@@ -507,6 +507,20 @@ impl PerturbationSolver {
             .component_of(&self.y, self.lazy, self.time, i)
     }
 
+    /// Output x1, v1, x or ẋ (`i`, in [`super::exact::state_component`]'s order): the
+    /// sum of its two series components, as [`Series::output_of`] adds them (the same
+    /// bits).
+    #[inline(always)]
+    pub fn state_output(&self, i: usize) -> f64 {
+        let [a, b] = match i {
+            0 => [U10, W1],
+            1 => [U10D, W1D],
+            2 => [U0, W],
+            _ => [U0D, WD],
+        };
+        self.component(a) + self.component(b)
+    }
+
     fn series<'a>(&self, p: &'a Params, d: &'a Derived) -> Series<'a> {
         Series {
             p,

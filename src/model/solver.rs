@@ -370,18 +370,21 @@ impl Solver {
         }
     }
 
-    /// Component `i` of the exact solver's state (x1, v1, x, ẋ), its output
-    /// ([`super::exact::state_component`]) bit for bit; `None` under any other solver.
+    /// Output `m` of the motion whose [`super::exact::state_component`] is `i` (x1, v1,
+    /// x, ẋ), bit for bit its [`Solver::output`], where the solver reads it off its
+    /// state alone: the exact solver's component `i`, the perturbation series' sum of
+    /// two; `None` under the other solvers. The common read of a run.
     #[inline(always)]
-    pub fn exact_component(&self, i: usize) -> Option<f64> {
+    pub fn state_output(&self, i: usize) -> Option<f64> {
         match self {
             Solver::Exact(s) => Some(s.component(i)),
+            Solver::Perturbation(s) => Some(s.state_output(i)),
             _ => None,
         }
     }
 
     /// [`Solver::output`] for any solver and output.
-    #[inline(never)]
+    #[inline(always)]
     fn any_output(&self, p: &Params, d: &Derived, torque: Torque, q: Quantity) -> f64 {
         let v_fund = || each!(self, s => s.fundamental_speed(p, d));
         match q {
@@ -717,6 +720,24 @@ mod tests {
                             p.contact
                         );
                     }
+                    // The common read (a state component's output) likewise.
+                    for m in [X, XDot, F, X1, V1, X2, V2, WheelSpeed] {
+                        let among = all.get(Quantity::Motion(m));
+                        let read =
+                            crate::model::exact::state_component(m).and_then(|i| s.state_output(i));
+                        if let Some(alone) = read {
+                            assert_eq!(
+                                alone.to_bits(),
+                                among.to_bits(),
+                                "{kind:?}, t = {t}: {m:?} by state_output {alone}, among all {among}"
+                            );
+                        }
+                    }
+                    let served = [X, XDot, X1, V1].map(|m| {
+                        crate::model::exact::state_component(m).and_then(|i| s.state_output(i))
+                    });
+                    let expected = matches!(s, Solver::Exact(_) | Solver::Perturbation(_));
+                    assert!(served.iter().all(|v| v.is_some() == expected), "{kind:?}");
                 }
             }
         }
