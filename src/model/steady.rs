@@ -44,9 +44,14 @@ fn denominator<S: Scalar>(r: f64, d: &Derived, v: S) -> (S, S, S) {
 /// Amplitude of the harmonic in formula (17), A(v) = εRv²/√((R²ω² − v²)² + (Rκv)²)
 /// \[m\]. Infinite only for κ = 0 at v = Rω (refused by [`check`]).
 pub fn x_amplitude<S: Scalar>(p: &Params, d: &Derived, v: S) -> S {
-    let r = p.r;
-    let (den, _, _) = denominator(r, d, v);
-    v * v * (d.epsilon * r) / den
+    let (den, _, _) = denominator(p.r, d, v);
+    amplitude_over(p, d, v, den)
+}
+
+/// [`x_amplitude`] with its denominator D already known.
+#[inline(always)]
+fn amplitude_over<S: Scalar>(p: &Params, d: &Derived, v: S, den: S) -> S {
+    v * v * (d.epsilon * p.r) / den
 }
 
 /// Phase lag φ(v) = atan2(Rκv, R²ω² − v²) of the harmonic in (17) \[rad\]: in (0, π)
@@ -191,9 +196,16 @@ fn harmonic<S: Scalar>(p: &Params, d: &Derived, held: S, v: S, s: S) -> Harmonic
     let a = acceleration(p, d, held, v);
     let xbar = mean_offset(p, d, a, v);
     let theta = (s + xbar * mu1) / p.r;
-    let amp = x_amplitude(p, d, v);
-    let phi = phase(p, d, v);
-    let (sin_psi, cos_psi) = (theta - phi).sin_cos();
+    // ψ = θ − φ by the angle-difference identities, with cos φ = X/D and sin φ = Y/D
+    // for φ = atan2(Y, X) ([`phase`]): one sine and cosine of θ, no arctangent and one
+    // square root for both A and φ (θ, thousands of radians into a run, is not
+    // rounded again by the subtraction either).
+    let (den, x, y) = denominator(p.r, d, v);
+    let amp = amplitude_over(p, d, v, den);
+    let (sin_theta, cos_theta) = theta.sin_cos();
+    let (cos_phi, sin_phi) = (x / den, y / den);
+    let sin_psi = sin_theta * cos_phi - cos_theta * sin_phi;
+    let cos_psi = cos_theta * cos_phi + sin_theta * sin_phi;
     Harmonic {
         mu1,
         a,
