@@ -509,8 +509,9 @@ impl PerturbationSolver {
 
     /// Output x1, v1, x or ẋ (`i`, in [`super::exact::state_component`]'s order): the
     /// sum of its two series components, as [`Series::output_of`] adds them (the same
-    /// bits).
-    #[inline(always)]
+    /// bits). Out of line, so that the exact solver's read beside it needs no stack
+    /// frame.
+    #[inline(never)]
     pub fn state_output(&self, i: usize) -> f64 {
         let [a, b] = match i {
             0 => [U10, W1],
