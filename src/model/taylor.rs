@@ -214,8 +214,14 @@ impl<const N: usize> Pending<N> {
     pub fn at(&self, tau: f64) -> [f64; N] {
         let order = self.order.min(LEN - 1);
         // The orders of the usual tolerances unrolled, as in [`horner`] (whose bits each
-        // component has).
+        // component has), and those of a restart's short step (3 ..= 7 at H = 1 ms),
+        // whose end every restart evaluates.
         match order {
+            3 => return self.at_of::<3>(tau),
+            4 => return self.at_of::<4>(tau),
+            5 => return self.at_of::<5>(tau),
+            6 => return self.at_of::<6>(tau),
+            7 => return self.at_of::<7>(tau),
             8 => return self.at_of::<8>(tau),
             9 => return self.at_of::<9>(tau),
             10 => return self.at_of::<10>(tau),
