@@ -189,12 +189,16 @@ fn propagate_short(vt: f64, tau: f64, w0: f64, u: f64) -> (f64, f64) {
 /// constant that are finite numbers (what lets a solver evaluate the fundamental motion
 /// only when it is read).
 pub fn propagates_over_any_span(p: &Params, d: &Derived, torque: f64, v0: f64) -> bool {
-    if !(p.c > 0.0 && torque > 0.0 && v0 >= 0.0 && v0.is_finite()) {
+    // "Finite and positive" as 0 < x < ∞ (false for NaN): two comparisons, where
+    // `is_finite` takes integer masks (a solver decides this anew at every new torque).
+    const INF: f64 = f64::INFINITY;
+    if !(p.c > 0.0 && torque > 0.0 && (0.0..INF).contains(&v0)) {
         return false;
     }
     let vt = (torque / (p.c * p.r)).sqrt();
     let tau = d.total_mass / (p.c * vt);
-    vt.is_finite() && vt > 0.0 && tau.is_finite() && tau > 0.0 && (v0 / vt).is_finite()
+    // (v0/vt ≥ 0 and not NaN for these v0 and vt: finite is below ∞.)
+    vt > 0.0 && vt < INF && tau > 0.0 && tau < INF && v0 / vt < INF
 }
 
 /// ln cosh(z) without overflow for large |z|.
