@@ -268,14 +268,18 @@ pub struct Taylor<const N: usize> {
 }
 
 /// Storage reused from step to step so that no step clears two kilobytes: not part of
-/// the integrator's state (every step writes what it reads of it first), so equal to
-/// any other and left out of [`Taylor::to_words`].
+/// the integrator's state (every step writes what it reads of it first, and the
+/// cached order is that of its tolerance whatever it holds), so equal to any other and
+/// left out of [`Taylor::to_words`].
 #[derive(Clone, Copy)]
 struct Scratch<const N: usize> {
     /// A restart's step (evaluated at its end and dropped).
     jet: Pending<N>,
     /// The hand-written jet's intermediate series.
     work: Work,
+    /// The bits of the last tolerance a step was taken with and its [`order_for`]: the
+    /// tolerance stays over a run, and every call that steps needs its order.
+    order_of: (u64, usize),
 }
 
 impl<const N: usize> Default for Scratch<N> {
@@ -283,7 +287,27 @@ impl<const N: usize> Default for Scratch<N> {
         Scratch {
             jet: Pending::ZERO,
             work: Work::default(),
+            // (NaN's order: the pair holds a tolerance and its order from the start.)
+            order_of: (f64::NAN.to_bits(), MAX_ORDER),
         }
+    }
+}
+
+impl<const N: usize> Scratch<N> {
+    /// The order for `rtol` ([`order_for`], from the cache when the tolerance is the
+    /// last one's) and its [`BOUNDS`].
+    #[inline(always)]
+    fn bounds_for(&mut self, rtol: f64) -> (usize, f64, f64, f64) {
+        let (bits, p) = self.order_of;
+        let p = if bits == rtol.to_bits() {
+            p
+        } else {
+            let p = order_for(rtol);
+            self.order_of = (rtol.to_bits(), p);
+            p
+        };
+        let [prev, last, ln_safety] = BOUNDS[p.min(LEN - 1)];
+        (p, prev, last, ln_safety)
     }
 }
 
@@ -443,14 +467,6 @@ const BOUNDS: [[f64; 3]; LEN] = {
     }
     b
 };
-
-/// The order for `rtol` ([`order_for`]) and its [`BOUNDS`].
-#[inline(always)]
-fn bounds_for(rtol: f64) -> (usize, f64, f64, f64) {
-    let p = order_for(rtol);
-    let [prev, last, ln_safety] = BOUNDS[p];
-    (p, prev, last, ln_safety)
-}
 
 /// The smallest step that still moves `t` by many units in the last place.
 fn resolvable(t: f64) -> f64 {
@@ -711,7 +727,8 @@ impl<const N: usize> Taylor<N> {
             // `run`'s first pass: the step used up, its end the next step's start.
             *y = pd.end;
             *t = pd.t0 + pd.h;
-            self.full_step(sys, *t, y, bounds_for(rtol), scales, t_end)?;
+            let bounds = self.scratch.bounds_for(rtol);
+            self.full_step(sys, *t, y, bounds, scales, t_end)?;
             // (A step was just stored.)
             if let Some(pd) = &self.pending {
                 if t_end <= pd.t0 + pd.h {
@@ -798,7 +815,6 @@ impl<const N: usize> Taylor<N> {
         // most (e^{−2(p−1)−0.7} and e^{−2} times that); the logarithm of the Jorba–Zou
         // safety factor (computed once a step is needed: a point the pending step
         // answers costs one Horner sum).
-        let bounds = || bounds_for(rtol);
         let mut known = None;
         let mut steps = 0u64;
         loop {
@@ -838,7 +854,7 @@ impl<const N: usize> Taylor<N> {
                 return Err(IntegrationError::StepSizeUnderflow { t: *t, h: 0.0 });
             }
             let left = t_end - *t;
-            let b = *known.get_or_insert_with(bounds);
+            let b = *known.get_or_insert_with(|| self.scratch.bounds_for(rtol));
             if reuse {
                 self.full_step(sys, *t, y, b, scales, t_end)?;
                 steps += 1;
