@@ -893,7 +893,13 @@ impl<const N: usize> Taylor<N> {
                 return Err(IntegrationError::NonFinite { t: *t });
             }
             *y = y_new;
-            *t = if h == left { t_end } else { *t + h };
+            if h == left {
+                // Landed: what the loop's next pass would find (nothing pending, t at
+                // t_end), without it.
+                *t = t_end;
+                return Ok(false);
+            }
+            *t += h;
         }
     }
 
