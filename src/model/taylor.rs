@@ -1229,6 +1229,59 @@ mod tests {
         );
     }
 
+    /// A restart's order is the rule's (docs/physics.md §13), whatever order the
+    /// tests are made in: the lowest q < p whose last two terms at the span,
+    /// m_{q−1} left^{q−1} and m_q left^q, are within a full step's bounds, else p;
+    /// written out here on the full step's jet (the same coefficients: each order
+    /// depends on the lower ones only), over spans that take every order.
+    #[test]
+    fn a_restart_takes_the_lowest_order_within_the_bounds() {
+        let rtol = 1e-8;
+        let sc = Scales {
+            rtol,
+            nominal: [1e-3, 0.04],
+            relative: [1.0, 0.5],
+        };
+        let (p, bound_prev, bound_last, _) = Scratch::<2>::default().bounds_for(rtol);
+        let (sys, t, y) = (Oscillator(40.0), 0.3, [1e-3, 0.02]);
+        let mut work = Work::default();
+        let mut stats = Stats::default();
+        let jet = |shorten: Option<f64>, work: &mut Work, stats: &mut Stats| {
+            let mut pd = Pending::ZERO;
+            let (mut h, mut order) = (0.0, 0);
+            let b = Scratch::<2>::default().bounds_for(rtol);
+            Taylor::step(
+                &mut h, &mut order, stats, &sys, t, &y, b, &sc, shorten, &mut pd, work,
+            )
+            .unwrap();
+            pd
+        };
+        let full = jet(None, &mut work, &mut stats);
+        assert_eq!(full.order, p);
+        let inv_w = [0, 1].map(|i| 1.0 / (sc.nominal[i] + sc.relative[i] * y[i].abs()));
+        let norm = |k: usize| (0..2).fold(0.0f64, |m, i| m.max(full.c[i][k].abs() * inv_w[i]));
+        let mut seen = [false; LEN];
+        let mut left = 1e-12;
+        while left < 10.0 {
+            let mut pow = [0.0; LEN];
+            pow[1] = left;
+            for k in 2..LEN {
+                pow[k] = pow[k - 1] * left;
+            }
+            let rule = (2..p)
+                .find(|&q| norm(q - 1) * pow[q - 1] <= bound_prev && norm(q) * pow[q] <= bound_last)
+                .unwrap_or(p);
+            let restart = jet(Some(left), &mut work, &mut stats);
+            assert_eq!(restart.order, rule, "span {left:e}");
+            for (r, f) in restart.c.iter().zip(&full.c) {
+                assert_eq!(r[..=rule], f[..=rule], "span {left:e}");
+            }
+            seen[rule] = true;
+            left *= 1.02;
+        }
+        assert!(seen[2..=p].iter().all(|&s| s), "orders taken: {seen:?}");
+    }
+
     #[test]
     fn the_order_follows_the_tolerance_and_long_steps_use_it() {
         assert_eq!(order_for(1e-8), 11);
