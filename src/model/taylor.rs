@@ -978,31 +978,49 @@ impl<const N: usize> Taylor<N> {
             Some(left) => {
                 // Orders 0 and 1 apart as above (the first test is of order 2).
                 next(pd, 0);
-                // Whether the jet of order q is within the bounds: its last two terms
-                // at `left`, m_{q−1} left^{q−1} and m_q left^q (`prev_pow`, `pow`;
-                // docs/physics.md §13), as a full step's are. (Until 2026-12 one power
-                // of `left` too many: a test 1/left times too lenient, in seconds.)
-                let within = |pd: &Pending<N>, q: usize, prev_pow: f64, pow: f64| {
-                    q < p
-                        && norm(&pd.c, q - 1) * prev_pow <= bound_prev
-                        && norm(&pd.c, q) * pow <= bound_last
-                };
                 next(pd, 1);
-                let prev_pow = left;
-                let mut left_pow = left * left;
-                if within(pd, 2, prev_pow, left_pow) {
-                    order = 2;
-                } else {
-                    for k in 2..p {
-                        next(pd, k);
-                        let q = k + 1;
-                        let prev_pow = left_pow;
-                        left_pow *= left;
-                        if within(pd, q, prev_pow, left_pow) {
-                            order = q;
-                            break;
+                // The jet of order q is within the bounds (test(q)) if q < p and its
+                // last two terms at `left`, a_{q−1} = m_{q−1} left^{q−1} and
+                // a_q = m_q left^q (`prev_pow`, `pow`), are at most a full step's,
+                // a_{q−1} ≤ bound_prev and a_q ≤ bound_last (docs/physics.md §13; until
+                // 2026-12 one power of `left` too many: a test 1/left times too lenient,
+                // in seconds). The order is the lowest q that passes. As
+                // bound_last < bound_prev, a_q > bound_prev fails test(q) and test(q+1)
+                // both: a norm computed once decides two orders, and the other norm of
+                // either test is computed only when it decides (`prev_ok`: whether
+                // a_{q−1} ≤ bound_prev, when known). The same comparisons of the same
+                // numbers as testing each order in turn: the same order.
+                let mut prev_pow = left;
+                let mut pow = left * left;
+                let mut prev_ok = None;
+                let mut q = 2;
+                while q < p {
+                    // (The jet has its orders 0 ..= q here.)
+                    let pass = match prev_ok {
+                        Some(false) => {
+                            prev_ok = None;
+                            false
                         }
+                        Some(true) => {
+                            let a = norm(&pd.c, q) * pow;
+                            prev_ok = Some(a <= bound_prev);
+                            a <= bound_last
+                        }
+                        None => {
+                            let a = norm(&pd.c, q) * pow;
+                            let ok = a <= bound_prev;
+                            prev_ok = Some(ok);
+                            ok && norm(&pd.c, q - 1) * prev_pow <= bound_prev && a <= bound_last
+                        }
+                    };
+                    if pass {
+                        order = q;
+                        break;
                     }
+                    next(pd, q);
+                    q += 1;
+                    prev_pow = pow;
+                    pow *= left;
                 }
             }
         }
