@@ -189,16 +189,22 @@ fn propagate_short(vt: f64, tau: f64, w0: f64, u: f64) -> (f64, f64) {
 /// constant that are finite numbers (what lets a solver evaluate the fundamental motion
 /// only when it is read).
 pub fn propagates_over_any_span(p: &Params, d: &Derived, torque: f64, v0: f64) -> bool {
-    // "Finite and positive" as 0 < x < ∞ (false for NaN): two comparisons, where
-    // `is_finite` takes integer masks (a solver decides this anew at every new torque).
-    const INF: f64 = f64::INFINITY;
-    if !(p.c > 0.0 && torque > 0.0 && (0.0..INF).contains(&v0)) {
+    if !(p.c > 0.0 && torque > 0.0 && v0 >= 0.0 && finite(v0)) {
         return false;
     }
     let vt = (torque / (p.c * p.r)).sqrt();
     let tau = d.total_mass / (p.c * vt);
-    // (v0/vt ≥ 0 and not NaN for these v0 and vt: finite is below ∞.)
-    vt > 0.0 && vt < INF && tau > 0.0 && tau < INF && v0 / vt < INF
+    vt > 0.0 && finite(vt) && tau > 0.0 && finite(tau) && finite(v0 / vt)
+}
+
+/// Whether `x` is finite, as x − x = 0 (∞ − ∞ and NaN are NaN): float operations only,
+/// where `is_finite` and comparisons with ∞ compile to integer classification masks of
+/// a dozen instructions (a solver decides [`propagates_over_any_span`] anew at every
+/// new torque).
+#[inline(always)]
+#[allow(clippy::eq_op)] // x − x is the test, not a slip
+fn finite(x: f64) -> bool {
+    x - x == 0.0
 }
 
 /// ln cosh(z) without overflow for large |z|.
@@ -390,6 +396,28 @@ mod tests {
             (p, 3000.0, -1.0),
         ] {
             assert!(!propagates_over_any_span(&q, &q.derived(), torque, v0));
+        }
+    }
+
+    /// `finite` is `is_finite`, at the special values and beside them.
+    #[test]
+    fn finite_is_is_finite() {
+        for x in [
+            0.0,
+            -0.0,
+            5e-324,
+            -5e-324,
+            f64::MIN_POSITIVE,
+            1.0,
+            -3.5e7,
+            f64::MAX,
+            f64::MIN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ] {
+            assert_eq!(finite(x), x.is_finite(), "{x:e}");
         }
     }
 
