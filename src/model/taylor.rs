@@ -295,19 +295,17 @@ impl<const N: usize> Default for Scratch<N> {
 
 impl<const N: usize> Scratch<N> {
     /// The order for `rtol` ([`order_for`], from the cache when the tolerance is the
-    /// last one's) and its [`BOUNDS`].
+    /// last one's).
     #[inline(always)]
-    fn bounds_for(&mut self, rtol: f64) -> (usize, f64, f64, f64) {
+    fn order_for(&mut self, rtol: f64) -> usize {
         let (bits, p) = self.order_of;
-        let p = if bits == rtol.to_bits() {
+        if bits == rtol.to_bits() {
             p
         } else {
             let p = order_for(rtol);
             self.order_of = (rtol.to_bits(), p);
             p
-        };
-        let [prev, last, ln_safety] = BOUNDS[p.min(LEN - 1)];
-        (p, prev, last, ln_safety)
+        }
     }
 }
 
@@ -727,8 +725,8 @@ impl<const N: usize> Taylor<N> {
             // `run`'s first pass: the step used up, its end the next step's start.
             *y = pd.end;
             *t = pd.t0 + pd.h;
-            let bounds = self.scratch.bounds_for(rtol);
-            self.full_step(sys, *t, y, bounds, scales, t_end)?;
+            let p = self.scratch.order_for(rtol);
+            self.full_step(sys, *t, y, p, scales, t_end)?;
             // (A step was just stored.)
             if let Some(pd) = &self.pending {
                 if t_end <= pd.t0 + pd.h {
@@ -753,7 +751,7 @@ impl<const N: usize> Taylor<N> {
         sys: &Sys,
         t: f64,
         y: &[f64; N],
-        bounds: (usize, f64, f64, f64),
+        p: usize,
         scales: &Scales<N>,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
@@ -773,7 +771,7 @@ impl<const N: usize> Taylor<N> {
             sys,
             t,
             y,
-            bounds,
+            p,
             scales,
             None,
             step,
@@ -854,7 +852,7 @@ impl<const N: usize> Taylor<N> {
                 return Err(IntegrationError::StepSizeUnderflow { t: *t, h: 0.0 });
             }
             let left = t_end - *t;
-            let b = *known.get_or_insert_with(|| self.scratch.bounds_for(rtol));
+            let b = *known.get_or_insert_with(|| self.scratch.order_for(rtol));
             if reuse {
                 self.full_step(sys, *t, y, b, scales, t_end)?;
                 steps += 1;
@@ -903,8 +901,8 @@ impl<const N: usize> Taylor<N> {
         }
     }
 
-    /// One step from (t, y): the jet, its order and length (`bounds`: the order p, the
-    /// bounds on the last two terms and the logarithm of the safety factor). With `shorten = Some(left)`
+    /// One step from (t, y): the jet, its order and length (`p`: the order for the
+    /// tolerance, which gives the [`BOUNDS`]). With `shorten = Some(left)`
     /// the jet stops at the lowest order q whose last two terms at `left` are within the
     /// bounds of a full step (then the step is `left`); else the order is the
     /// Jorba–Zou order p for `rtol` and the step ρ e^{−2−0.7/(p−1)}, ρ the radius the
@@ -918,15 +916,15 @@ impl<const N: usize> Taylor<N> {
         sys: &Sys,
         t: f64,
         y: &[f64; N],
-        bounds: (usize, f64, f64, f64),
+        p: usize,
         scales: &Scales<N>,
         shorten: Option<f64>,
         pd: &mut Pending<N>,
         work: &mut Work,
     ) -> Result<(), IntegrationError> {
-        let (p, bound_prev, bound_last, ln_safety) = bounds;
         // (order_for's range already: said here, the jet's stores need no bounds checks)
         let p = p.min(MAX_ORDER);
+        let [bound_prev, bound_last, ln_safety] = BOUNDS[p];
         let mut inv_w = [0.0; N];
         for i in 0..N {
             inv_w[i] = 1.0 / (scales.nominal[i] + scales.relative[i] * y[i].abs());
@@ -1260,16 +1258,16 @@ mod tests {
             nominal: [1e-3, 0.04],
             relative: [1.0, 0.5],
         };
-        let (p, bound_prev, bound_last, _) = Scratch::<2>::default().bounds_for(rtol);
+        let p = order_for(rtol);
+        let [bound_prev, bound_last, _] = BOUNDS[p];
         let (sys, t, y) = (Oscillator(40.0), 0.3, [1e-3, 0.02]);
         let mut work = Work::default();
         let mut stats = Stats::default();
         let jet = |shorten: Option<f64>, work: &mut Work, stats: &mut Stats| {
             let mut pd = Pending::ZERO;
             let (mut h, mut order) = (0.0, 0);
-            let b = Scratch::<2>::default().bounds_for(rtol);
             Taylor::step(
-                &mut h, &mut order, stats, &sys, t, &y, b, &sc, shorten, &mut pd, work,
+                &mut h, &mut order, stats, &sys, t, &y, p, &sc, shorten, &mut pd, work,
             )
             .unwrap();
             pd
