@@ -209,8 +209,9 @@ impl<const N: usize> Pending<N> {
         y
     }
 
-    /// The state at `t0 + tau`.
-    #[inline]
+    /// The state at `t0 + tau` (inlined: a restart's step evaluates its end here, and
+    /// a call would return the state through memory).
+    #[inline(always)]
     pub fn at(&self, tau: f64) -> [f64; N] {
         let order = self.order.min(LEN - 1);
         // The orders of the usual tolerances unrolled, as in [`horner`] (whose bits each
