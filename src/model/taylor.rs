@@ -987,8 +987,9 @@ impl<const N: usize> Taylor<N> {
                 // bound_last < bound_prev, a_q > bound_prev fails test(q) and test(q+1)
                 // both: a norm computed once decides two orders, and the other norm of
                 // either test is computed only when it decides (`prev_ok`: whether
-                // a_{q−1} ≤ bound_prev, when known). The same comparisons of the same
-                // numbers as testing each order in turn: the same order.
+                // a_{q−1} ≤ bound_prev, when known; a_q > bound_last fails test(q)
+                // without it). The same comparisons of the same numbers as testing each
+                // order in turn: the same order.
                 let mut prev_pow = left;
                 let mut pow = left * left;
                 let mut prev_ok = None;
@@ -1009,7 +1010,7 @@ impl<const N: usize> Taylor<N> {
                             let a = norm(&pd.c, q) * pow;
                             let ok = a <= bound_prev;
                             prev_ok = Some(ok);
-                            ok && norm(&pd.c, q - 1) * prev_pow <= bound_prev && a <= bound_last
+                            ok && a <= bound_last && norm(&pd.c, q - 1) * prev_pow <= bound_prev
                         }
                     };
                     if pass {
