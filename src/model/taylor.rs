@@ -999,38 +999,70 @@ impl<const N: usize> Taylor<N> {
                 // only saves time: the last, the rate of a system written as positions
                 // then rates (the exact solver's ẋ, over 93 % of such tests at H = 1 ms).
                 let witness = N - 1;
-                let mut q = 2;
-                while q < p {
-                    // (The jet has its orders 0 ..= q here.)
-                    let pass = match prev_ok {
-                        Some(false) => {
-                            prev_ok = None;
-                            false
+                // test(q), updating `prev_ok`.
+                macro_rules! test {
+                    ($q:expr) => {{
+                        let q = $q;
+                        match prev_ok {
+                            Some(false) => {
+                                prev_ok = None;
+                                false
+                            }
+                            Some(true) => {
+                                let a = norm(&pd.c, q) * pow;
+                                prev_ok = Some(a <= bound_prev);
+                                a <= bound_last
+                            }
+                            None if pd.c[witness][q].abs() * inv_w[witness] * pow > bound_prev => {
+                                prev_ok = Some(false);
+                                false
+                            }
+                            None => {
+                                let a = norm(&pd.c, q) * pow;
+                                let ok = a <= bound_prev;
+                                prev_ok = Some(ok);
+                                ok && a <= bound_last && norm(&pd.c, q - 1) * prev_pow <= bound_prev
+                            }
                         }
-                        Some(true) => {
-                            let a = norm(&pd.c, q) * pow;
-                            prev_ok = Some(a <= bound_prev);
-                            a <= bound_last
+                    }};
+                }
+                // Orders q < p in turn: test(q), else the jet's next order.
+                macro_rules! orders {
+                    ($($q:literal)*) => {{
+                        'orders: {
+                            $(
+                                if test!($q) {
+                                    order = $q;
+                                    break 'orders;
+                                }
+                                next_order(sys, t, &mut pd.c, $q, work);
+                                prev_pow = pow;
+                                pow *= left;
+                            )*
                         }
-                        None if pd.c[witness][q].abs() * inv_w[witness] * pow > bound_prev => {
-                            prev_ok = Some(false);
-                            false
+                    }};
+                }
+                // (The last order's updates of the state are not read.)
+                #[allow(unused_assignments)]
+                match p {
+                    // The default tolerance's orders spelled out, as in `full_orders`
+                    // (each order's sums of a fixed length, without a loop: the same
+                    // operations in the same order, the same bits).
+                    11 => orders!(2 3 4 5 6 7 8 9 10),
+                    _ => {
+                        let mut q = 2;
+                        while q < p {
+                            // (The jet has its orders 0 ..= q here.)
+                            if test!(q) {
+                                order = q;
+                                break;
+                            }
+                            next(pd, q);
+                            q += 1;
+                            prev_pow = pow;
+                            pow *= left;
                         }
-                        None => {
-                            let a = norm(&pd.c, q) * pow;
-                            let ok = a <= bound_prev;
-                            prev_ok = Some(ok);
-                            ok && a <= bound_last && norm(&pd.c, q - 1) * prev_pow <= bound_prev
-                        }
-                    };
-                    if pass {
-                        order = q;
-                        break;
                     }
-                    next(pd, q);
-                    q += 1;
-                    prev_pow = pow;
-                    pow *= left;
                 }
             }
         }
@@ -1264,50 +1296,57 @@ mod tests {
     /// depends on the lower ones only), over spans that take every order.
     #[test]
     fn a_restart_takes_the_lowest_order_within_the_bounds() {
-        let rtol = 1e-8;
-        let sc = Scales {
-            rtol,
-            nominal: [1e-3, 0.04],
-            relative: [1.0, 0.5],
-        };
-        let p = order_for(rtol);
-        let [bound_prev, bound_last, _] = BOUNDS[p];
-        let (sys, t, y) = (Oscillator(40.0), 0.3, [1e-3, 0.02]);
-        let mut work = Work::default();
-        let mut stats = Stats::default();
-        let jet = |shorten: Option<f64>, work: &mut Work, stats: &mut Stats| {
-            let mut pd = Pending::ZERO;
-            let (mut h, mut order) = (0.0, 0);
-            Taylor::step(
-                &mut h, &mut order, stats, &sys, t, &y, p, &sc, shorten, &mut pd, work,
-            )
-            .unwrap();
-            pd
-        };
-        let full = jet(None, &mut work, &mut stats);
-        assert_eq!(full.order, p);
-        let inv_w = [0, 1].map(|i| 1.0 / (sc.nominal[i] + sc.relative[i] * y[i].abs()));
-        let norm = |k: usize| (0..2).fold(0.0f64, |m, i| m.max(full.c[i][k].abs() * inv_w[i]));
-        let mut seen = [false; LEN];
-        let mut left = 1e-12;
-        while left < 10.0 {
-            let mut pow = [0.0; LEN];
-            pow[1] = left;
-            for k in 2..LEN {
-                pow[k] = pow[k - 1] * left;
+        // The default tolerance (its orders spelled out) and two others (the loop).
+        for rtol in [1e-8, 1e-6, 1e-12] {
+            let sc = Scales {
+                rtol,
+                nominal: [1e-3, 0.04],
+                relative: [1.0, 0.5],
+            };
+            let p = order_for(rtol);
+            let [bound_prev, bound_last, _] = BOUNDS[p];
+            let (sys, t, y) = (Oscillator(40.0), 0.3, [1e-3, 0.02]);
+            let mut work = Work::default();
+            let mut stats = Stats::default();
+            let jet = |shorten: Option<f64>, work: &mut Work, stats: &mut Stats| {
+                let mut pd = Pending::ZERO;
+                let (mut h, mut order) = (0.0, 0);
+                Taylor::step(
+                    &mut h, &mut order, stats, &sys, t, &y, p, &sc, shorten, &mut pd, work,
+                )
+                .unwrap();
+                pd
+            };
+            let full = jet(None, &mut work, &mut stats);
+            assert_eq!(full.order, p);
+            let inv_w = [0, 1].map(|i| 1.0 / (sc.nominal[i] + sc.relative[i] * y[i].abs()));
+            let norm = |k: usize| (0..2).fold(0.0f64, |m, i| m.max(full.c[i][k].abs() * inv_w[i]));
+            let mut seen = [false; LEN];
+            let mut left = 1e-14;
+            while left < 10.0 {
+                let mut pow = [0.0; LEN];
+                pow[1] = left;
+                for k in 2..LEN {
+                    pow[k] = pow[k - 1] * left;
+                }
+                let rule = (2..p)
+                    .find(|&q| {
+                        norm(q - 1) * pow[q - 1] <= bound_prev && norm(q) * pow[q] <= bound_last
+                    })
+                    .unwrap_or(p);
+                let restart = jet(Some(left), &mut work, &mut stats);
+                assert_eq!(restart.order, rule, "rtol {rtol:e}, span {left:e}");
+                for (r, f) in restart.c.iter().zip(&full.c) {
+                    assert_eq!(r[..=rule], f[..=rule], "rtol {rtol:e}, span {left:e}");
+                }
+                seen[rule] = true;
+                left *= 1.02;
             }
-            let rule = (2..p)
-                .find(|&q| norm(q - 1) * pow[q - 1] <= bound_prev && norm(q) * pow[q] <= bound_last)
-                .unwrap_or(p);
-            let restart = jet(Some(left), &mut work, &mut stats);
-            assert_eq!(restart.order, rule, "span {left:e}");
-            for (r, f) in restart.c.iter().zip(&full.c) {
-                assert_eq!(r[..=rule], f[..=rule], "span {left:e}");
-            }
-            seen[rule] = true;
-            left *= 1.02;
+            assert!(
+                seen[2..=p].iter().all(|&s| s),
+                "rtol {rtol:e}: orders taken {seen:?}"
+            );
         }
-        assert!(seen[2..=p].iter().all(|&s| s), "orders taken: {seen:?}");
     }
 
     #[test]
