@@ -209,13 +209,20 @@ impl<const N: usize> Pending<N> {
         y
     }
 
-    /// The state at `t0 + tau`.
-    #[inline]
+    /// The state at `t0 + tau` (inlined: a restart's step evaluates its end here, and
+    /// a call would return the state through memory).
+    #[inline(always)]
     pub fn at(&self, tau: f64) -> [f64; N] {
         let order = self.order.min(LEN - 1);
         // The orders of the usual tolerances unrolled, as in [`horner`] (whose bits each
-        // component has).
+        // component has), and those of a restart's short step (3 ..= 7 at H = 1 ms),
+        // whose end every restart evaluates.
         match order {
+            3 => return self.at_of::<3>(tau),
+            4 => return self.at_of::<4>(tau),
+            5 => return self.at_of::<5>(tau),
+            6 => return self.at_of::<6>(tau),
+            7 => return self.at_of::<7>(tau),
             8 => return self.at_of::<8>(tau),
             9 => return self.at_of::<9>(tau),
             10 => return self.at_of::<10>(tau),
@@ -262,14 +269,18 @@ pub struct Taylor<const N: usize> {
 }
 
 /// Storage reused from step to step so that no step clears two kilobytes: not part of
-/// the integrator's state (every step writes what it reads of it first), so equal to
-/// any other and left out of [`Taylor::to_words`].
+/// the integrator's state (every step writes what it reads of it first, and the
+/// cached order is that of its tolerance whatever it holds), so equal to any other and
+/// left out of [`Taylor::to_words`].
 #[derive(Clone, Copy)]
 struct Scratch<const N: usize> {
     /// A restart's step (evaluated at its end and dropped).
     jet: Pending<N>,
     /// The hand-written jet's intermediate series.
     work: Work,
+    /// The bits of the last tolerance a step was taken with and its [`order_for`]: the
+    /// tolerance stays over a run, and every call that steps needs its order.
+    order_of: (u64, usize),
 }
 
 impl<const N: usize> Default for Scratch<N> {
@@ -277,6 +288,24 @@ impl<const N: usize> Default for Scratch<N> {
         Scratch {
             jet: Pending::ZERO,
             work: Work::default(),
+            // (NaN's order: the pair holds a tolerance and its order from the start.)
+            order_of: (f64::NAN.to_bits(), MAX_ORDER),
+        }
+    }
+}
+
+impl<const N: usize> Scratch<N> {
+    /// The order for `rtol` ([`order_for`], from the cache when the tolerance is the
+    /// last one's).
+    #[inline(always)]
+    fn order_for(&mut self, rtol: f64) -> usize {
+        let (bits, p) = self.order_of;
+        if bits == rtol.to_bits() {
+            p
+        } else {
+            let p = order_for(rtol);
+            self.order_of = (rtol.to_bits(), p);
+            p
         }
     }
 }
@@ -437,14 +466,6 @@ const BOUNDS: [[f64; 3]; LEN] = {
     }
     b
 };
-
-/// The order for `rtol` ([`order_for`]) and its [`BOUNDS`].
-#[inline(always)]
-fn bounds_for(rtol: f64) -> (usize, f64, f64, f64) {
-    let p = order_for(rtol);
-    let [prev, last, ln_safety] = BOUNDS[p];
-    (p, prev, last, ln_safety)
-}
 
 /// The smallest step that still moves `t` by many units in the last place.
 fn resolvable(t: f64) -> f64 {
@@ -705,7 +726,8 @@ impl<const N: usize> Taylor<N> {
             // `run`'s first pass: the step used up, its end the next step's start.
             *y = pd.end;
             *t = pd.t0 + pd.h;
-            self.full_step(sys, *t, y, bounds_for(rtol), scales, t_end)?;
+            let p = self.scratch.order_for(rtol);
+            self.full_step(sys, *t, y, p, scales, t_end)?;
             // (A step was just stored.)
             if let Some(pd) = &self.pending {
                 if t_end <= pd.t0 + pd.h {
@@ -730,7 +752,7 @@ impl<const N: usize> Taylor<N> {
         sys: &Sys,
         t: f64,
         y: &[f64; N],
-        bounds: (usize, f64, f64, f64),
+        p: usize,
         scales: &Scales<N>,
         t_end: f64,
     ) -> Result<(), IntegrationError> {
@@ -750,7 +772,7 @@ impl<const N: usize> Taylor<N> {
             sys,
             t,
             y,
-            bounds,
+            p,
             scales,
             None,
             step,
@@ -792,7 +814,6 @@ impl<const N: usize> Taylor<N> {
         // most (e^{−2(p−1)−0.7} and e^{−2} times that); the logarithm of the Jorba–Zou
         // safety factor (computed once a step is needed: a point the pending step
         // answers costs one Horner sum).
-        let bounds = || bounds_for(rtol);
         let mut known = None;
         let mut steps = 0u64;
         loop {
@@ -832,7 +853,7 @@ impl<const N: usize> Taylor<N> {
                 return Err(IntegrationError::StepSizeUnderflow { t: *t, h: 0.0 });
             }
             let left = t_end - *t;
-            let b = *known.get_or_insert_with(bounds);
+            let b = *known.get_or_insert_with(|| self.scratch.order_for(rtol));
             if reuse {
                 self.full_step(sys, *t, y, b, scales, t_end)?;
                 steps += 1;
@@ -871,12 +892,18 @@ impl<const N: usize> Taylor<N> {
                 return Err(IntegrationError::NonFinite { t: *t });
             }
             *y = y_new;
-            *t = if h == left { t_end } else { *t + h };
+            if h == left {
+                // Landed: what the loop's next pass would find (nothing pending, t at
+                // t_end), without it.
+                *t = t_end;
+                return Ok(false);
+            }
+            *t += h;
         }
     }
 
-    /// One step from (t, y): the jet, its order and length (`bounds`: the order p, the
-    /// bounds on the last two terms and the logarithm of the safety factor). With `shorten = Some(left)`
+    /// One step from (t, y): the jet, its order and length (`p`: the order for the
+    /// tolerance, which gives the [`BOUNDS`]). With `shorten = Some(left)`
     /// the jet stops at the lowest order q whose last two terms at `left` are within the
     /// bounds of a full step (then the step is `left`); else the order is the
     /// Jorba–Zou order p for `rtol` and the step ρ e^{−2−0.7/(p−1)}, ρ the radius the
@@ -890,15 +917,15 @@ impl<const N: usize> Taylor<N> {
         sys: &Sys,
         t: f64,
         y: &[f64; N],
-        bounds: (usize, f64, f64, f64),
+        p: usize,
         scales: &Scales<N>,
         shorten: Option<f64>,
         pd: &mut Pending<N>,
         work: &mut Work,
     ) -> Result<(), IntegrationError> {
-        let (p, bound_prev, bound_last, ln_safety) = bounds;
         // (order_for's range already: said here, the jet's stores need no bounds checks)
         let p = p.min(MAX_ORDER);
+        let [bound_prev, bound_last, ln_safety] = BOUNDS[p];
         let mut inv_w = [0.0; N];
         for i in 0..N {
             inv_w[i] = 1.0 / (scales.nominal[i] + scales.relative[i] * y[i].abs());
@@ -950,29 +977,90 @@ impl<const N: usize> Taylor<N> {
             Some(left) => {
                 // Orders 0 and 1 apart as above (the first test is of order 2).
                 next(pd, 0);
-                // Whether the jet of order q is within the bounds: its last two terms
-                // at `left`, m_{q−1} left^{q−1} and m_q left^q (`prev_pow`, `pow`;
-                // docs/physics.md §13), as a full step's are. (Until 2026-12 one power
-                // of `left` too many: a test 1/left times too lenient, in seconds.)
-                let within = |pd: &Pending<N>, q: usize, prev_pow: f64, pow: f64| {
-                    q < p
-                        && norm(&pd.c, q - 1) * prev_pow <= bound_prev
-                        && norm(&pd.c, q) * pow <= bound_last
-                };
                 next(pd, 1);
-                let prev_pow = left;
-                let mut left_pow = left * left;
-                if within(pd, 2, prev_pow, left_pow) {
-                    order = 2;
-                } else {
-                    for k in 2..p {
-                        next(pd, k);
-                        let q = k + 1;
-                        let prev_pow = left_pow;
-                        left_pow *= left;
-                        if within(pd, q, prev_pow, left_pow) {
-                            order = q;
-                            break;
+                // The jet of order q is within the bounds (test(q)) if q < p and its
+                // last two terms at `left`, a_{q−1} = m_{q−1} left^{q−1} and
+                // a_q = m_q left^q (`prev_pow`, `pow`), are at most a full step's,
+                // a_{q−1} ≤ bound_prev and a_q ≤ bound_last (docs/physics.md §13; until
+                // 2026-12 one power of `left` too many: a test 1/left times too lenient,
+                // in seconds). The order is the lowest q that passes. As
+                // bound_last < bound_prev, a_q > bound_prev fails test(q) and test(q+1)
+                // both: a norm computed once decides two orders, and the other norm of
+                // either test is computed only when it decides (`prev_ok`: whether
+                // a_{q−1} ≤ bound_prev, when known; a_q > bound_last fails test(q)
+                // without it). The same comparisons of the same numbers as testing each
+                // order in turn: the same order.
+                let mut prev_pow = left;
+                let mut pow = left * left;
+                let mut prev_ok = None;
+                // A component whose term alone shows a_q > bound_prev (its weighted
+                // coefficient times left^q, at most a_q) fails test(q) and test(q+1)
+                // without the norm: tried first at the orders a test starts at. Which one
+                // only saves time: the last, the rate of a system written as positions
+                // then rates (the exact solver's ẋ, over 93 % of such tests at H = 1 ms).
+                let witness = N - 1;
+                // test(q), updating `prev_ok`.
+                macro_rules! test {
+                    ($q:expr) => {{
+                        let q = $q;
+                        match prev_ok {
+                            Some(false) => {
+                                prev_ok = None;
+                                false
+                            }
+                            Some(true) => {
+                                let a = norm(&pd.c, q) * pow;
+                                prev_ok = Some(a <= bound_prev);
+                                a <= bound_last
+                            }
+                            None if pd.c[witness][q].abs() * inv_w[witness] * pow > bound_prev => {
+                                prev_ok = Some(false);
+                                false
+                            }
+                            None => {
+                                let a = norm(&pd.c, q) * pow;
+                                let ok = a <= bound_prev;
+                                prev_ok = Some(ok);
+                                ok && a <= bound_last && norm(&pd.c, q - 1) * prev_pow <= bound_prev
+                            }
+                        }
+                    }};
+                }
+                // Orders q < p in turn: test(q), else the jet's next order.
+                macro_rules! orders {
+                    ($($q:literal)*) => {{
+                        'orders: {
+                            $(
+                                if test!($q) {
+                                    order = $q;
+                                    break 'orders;
+                                }
+                                next_order(sys, t, &mut pd.c, $q, work);
+                                prev_pow = pow;
+                                pow *= left;
+                            )*
+                        }
+                    }};
+                }
+                // (The last order's updates of the state are not read.)
+                #[allow(unused_assignments)]
+                match p {
+                    // The default tolerance's orders spelled out, as in `full_orders`
+                    // (each order's sums of a fixed length, without a loop: the same
+                    // operations in the same order, the same bits).
+                    11 => orders!(2 3 4 5 6 7 8 9 10),
+                    _ => {
+                        let mut q = 2;
+                        while q < p {
+                            // (The jet has its orders 0 ..= q here.)
+                            if test!(q) {
+                                order = q;
+                                break;
+                            }
+                            next(pd, q);
+                            q += 1;
+                            prev_pow = pow;
+                            pow *= left;
                         }
                     }
                 }
@@ -1199,6 +1287,66 @@ mod tests {
             runs[0].0 < order_for(rtol) as u64,
             "a short span needs a low order"
         );
+    }
+
+    /// A restart's order is the rule's (docs/physics.md §13), whatever order the
+    /// tests are made in: the lowest q < p whose last two terms at the span,
+    /// m_{q−1} left^{q−1} and m_q left^q, are within a full step's bounds, else p;
+    /// written out here on the full step's jet (the same coefficients: each order
+    /// depends on the lower ones only), over spans that take every order.
+    #[test]
+    fn a_restart_takes_the_lowest_order_within_the_bounds() {
+        // The default tolerance (its orders spelled out) and two others (the loop).
+        for rtol in [1e-8, 1e-6, 1e-12] {
+            let sc = Scales {
+                rtol,
+                nominal: [1e-3, 0.04],
+                relative: [1.0, 0.5],
+            };
+            let p = order_for(rtol);
+            let [bound_prev, bound_last, _] = BOUNDS[p];
+            let (sys, t, y) = (Oscillator(40.0), 0.3, [1e-3, 0.02]);
+            let mut work = Work::default();
+            let mut stats = Stats::default();
+            let jet = |shorten: Option<f64>, work: &mut Work, stats: &mut Stats| {
+                let mut pd = Pending::ZERO;
+                let (mut h, mut order) = (0.0, 0);
+                Taylor::step(
+                    &mut h, &mut order, stats, &sys, t, &y, p, &sc, shorten, &mut pd, work,
+                )
+                .unwrap();
+                pd
+            };
+            let full = jet(None, &mut work, &mut stats);
+            assert_eq!(full.order, p);
+            let inv_w = [0, 1].map(|i| 1.0 / (sc.nominal[i] + sc.relative[i] * y[i].abs()));
+            let norm = |k: usize| (0..2).fold(0.0f64, |m, i| m.max(full.c[i][k].abs() * inv_w[i]));
+            let mut seen = [false; LEN];
+            let mut left = 1e-14;
+            while left < 10.0 {
+                let mut pow = [0.0; LEN];
+                pow[1] = left;
+                for k in 2..LEN {
+                    pow[k] = pow[k - 1] * left;
+                }
+                let rule = (2..p)
+                    .find(|&q| {
+                        norm(q - 1) * pow[q - 1] <= bound_prev && norm(q) * pow[q] <= bound_last
+                    })
+                    .unwrap_or(p);
+                let restart = jet(Some(left), &mut work, &mut stats);
+                assert_eq!(restart.order, rule, "rtol {rtol:e}, span {left:e}");
+                for (r, f) in restart.c.iter().zip(&full.c) {
+                    assert_eq!(r[..=rule], f[..=rule], "rtol {rtol:e}, span {left:e}");
+                }
+                seen[rule] = true;
+                left *= 1.02;
+            }
+            assert!(
+                seen[2..=p].iter().all(|&s| s),
+                "rtol {rtol:e}: orders taken {seen:?}"
+            );
+        }
     }
 
     #[test]
