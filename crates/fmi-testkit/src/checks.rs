@@ -746,6 +746,20 @@ pub fn solver_statistics_are_logged_on_request(s: &Subject) {
         .all(|l| l.category != "logSolver" || !l.message.is_empty()));
 }
 
+/// A run's outputs do not depend on the layer's path through fmi2DoStep: with debug
+/// logging on (every step then takes the full path and logs its statistics) they are,
+/// bit for bit, those of the same run with it off (the common step's few comparisons,
+/// and a point the model's kept step answers without computing).
+pub fn outputs_do_not_depend_on_debug_logging(s: &Subject) {
+    let n = 60;
+    let quiet = s.started(0);
+    let a = quiet.run(0, s.h, n, s.outputs);
+    let logged = s.started(0);
+    assert_eq!(logged.debug_logging(true), OK);
+    let b = logged.run(0, s.h, n, s.outputs);
+    assert_eq!(bits(&a), bits(&b));
+}
+
 /// Richardson-extrapolated forward difference of the outputs over a short step from the
 /// current state (restored afterwards), with the input rates `rates` in effect.
 fn output_rates_by_steps(s: &Subject, f: &Fmu, t: f64, rates: &[f64], dt: f64) -> Vec<f64> {

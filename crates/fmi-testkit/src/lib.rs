@@ -126,6 +126,10 @@ macro_rules! conformance_tests {
             $crate::checks::solver_statistics_are_logged_on_request(&$subject);
         }
         #[test]
+        fn outputs_do_not_depend_on_debug_logging() {
+            $crate::checks::outputs_do_not_depend_on_debug_logging(&$subject);
+        }
+        #[test]
         fn declared_dependencies_hold() {
             $crate::checks::declared_dependencies_hold(&$subject);
         }
