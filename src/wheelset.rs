@@ -142,9 +142,10 @@ const _: () = {
     }
 };
 
-/// For each value reference, the exact solver's state component that output is
+/// For each value reference, the state component (x1, v1, x, ẋ) that output is
 /// ([`exact::state_component`] of its [`quantity`]), or `u8::MAX`: the common read of
-/// a run is then one table read, not the match on the reference.
+/// a run ([`Solver::state_output`]) is then one table read, not the match on the
+/// reference.
 static STATE_COMPONENT_OF: [u8; COVERED] = {
     let mut t = [u8::MAX; COVERED];
     let mut vr = 0;
@@ -266,8 +267,9 @@ impl Model for WheelsetBogie {
         self.update_outputs(run);
     }
 
-    // One function per read: a state component of the exact solver (the common read)
-    // in a table read and a Horner sum, any other read out of line.
+    // One function per read: an output the solver reads off its state (the common
+    // read: x1, v1, x, ẋ of the Taylor solvers) after a table read, any other out of
+    // line.
     #[inline(never)]
     fn output(&self, run: &Run, vr: u32) -> f64 {
         // (`black_box` keeps `run` a pointer for the rare reads: without it the
