@@ -182,7 +182,7 @@ impl Dop853 {
     pub fn from_words(w: [u64; 4]) -> Result<Dop853, String> {
         let h = f64::from_bits(w[0]);
         if !(h.is_finite() && h >= 0.0) {
-            return Err(format!("step size {h}"));
+            return Err(format!("step size {}", Short(h)));
         }
         Ok(Dop853 {
             h,
@@ -438,6 +438,17 @@ impl Dop853 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A refused step size is named briefly: a subnormal is not printed in its hundreds
+    /// of decimal digits (found by the fuzz campaign's `message` invariant).
+    #[test]
+    fn a_refused_step_size_is_printed_briefly() {
+        for h in [-8.08634922390439e-300, -1.0, f64::NAN, f64::INFINITY] {
+            let e = Dop853::from_words([h.to_bits(), 0, 0, 0]).unwrap_err();
+            assert!(e.len() < 40 && !e.contains("0000"), "{e}");
+        }
+        assert!(Dop853::from_words([0.0f64.to_bits(), 0, 0, 0]).is_ok());
+    }
 
     /// y'' = -y: a harmonic oscillator with the exact solution (cos t, -sin t).
     struct Harmonic;
