@@ -660,6 +660,26 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    /// `body` on the values as [`Instance::refresh`] leaves them; if `body` fails, the
+    /// refresh is undone with it, so that a refused call changes nothing (the
+    /// serialized state, which holds the stale flag, included).
+    pub(crate) fn refreshed(
+        &mut self,
+        function: &str,
+        body: impl FnOnce(&mut Self) -> CallResult,
+    ) -> CallResult {
+        if !self.stale {
+            return body(self);
+        }
+        let before = self.model.clone();
+        self.refresh_stale(function)?;
+        let r = body(self);
+        if r.is_err() {
+            (self.model, self.stale) = (before, true);
+        }
+        r
+    }
+
     /// Whether fmi2ExitInitializationMode has run (the outputs are computed when read).
     fn initialized(&self) -> bool {
         !matches!(self.state, State::Instantiated | State::InitializationMode)
@@ -955,21 +975,22 @@ impl<M: Model> Instance<M> {
                 )));
             }
         }
-        self.refresh(F)?;
-        for ((out, &vr), &order) in values.iter_mut().zip(vrs).zip(orders) {
-            let d = self
-                .model
-                .derivative(&self.run, vr, By::Time(order as u32))
-                .map_err(|m| error(format!("{F}: {m}")))?;
-            if !d.is_finite() {
-                return Err(error(format!(
-                    "{F}: the derivative of value reference {vr} is {}, not a finite number",
-                    Short(d)
-                )));
+        self.refreshed(F, |inst| {
+            for ((out, &vr), &order) in values.iter_mut().zip(vrs).zip(orders) {
+                let d = inst
+                    .model
+                    .derivative(&inst.run, vr, By::Time(order as u32))
+                    .map_err(|m| error(format!("{F}: {m}")))?;
+                if !d.is_finite() {
+                    return Err(error(format!(
+                        "{F}: the derivative of value reference {vr} is {}, not a finite number",
+                        Short(d)
+                    )));
+                }
+                *out = d;
             }
-            *out = d;
-        }
-        Ok(())
+            Ok(())
+        })
     }
 
     /// fmi2GetDirectionalDerivative: dv_unknown = J dv_known with J the partial
@@ -1007,25 +1028,26 @@ impl<M: Model> Instance<M> {
             )?;
             check_finite(F, info.name, dv)?;
         }
-        self.refresh(F)?;
-        for (out, &u) in dv_unknown.iter_mut().zip(unknowns) {
-            let mut sum = 0.0;
-            for (&k, &dv) in knowns.iter().zip(dv_known) {
-                let j = self
-                    .model
-                    .derivative(&self.run, u, By::Input(k))
-                    .map_err(|m| error(format!("{F}: {m}")))?;
-                sum += j * dv;
+        self.refreshed(F, |inst| {
+            for (out, &u) in dv_unknown.iter_mut().zip(unknowns) {
+                let mut sum = 0.0;
+                for (&k, &dv) in knowns.iter().zip(dv_known) {
+                    let j = inst
+                        .model
+                        .derivative(&inst.run, u, By::Input(k))
+                        .map_err(|m| error(format!("{F}: {m}")))?;
+                    sum += j * dv;
+                }
+                if !sum.is_finite() {
+                    return Err(error(format!(
+                        "{F}: the derivative of value reference {u} is {}, not a finite number",
+                        Short(sum)
+                    )));
+                }
+                *out = sum;
             }
-            if !sum.is_finite() {
-                return Err(error(format!(
-                    "{F}: the derivative of value reference {u} is {}, not a finite number",
-                    Short(sum)
-                )));
-            }
-            *out = sum;
-        }
-        Ok(())
+            Ok(())
+        })
     }
 
     /// fmi2DoStep. The communication point may differ from the internal time by a

@@ -120,9 +120,10 @@ impl<M: Model> Instance<M> {
     pub fn get_derivatives(&mut self, dx: &mut [f64]) -> CallResult {
         const F: &str = "fmi2GetDerivatives";
         Self::check_states_length(F, "nx", dx.len())?;
-        self.refresh(F)?;
-        self.model.state_derivatives(&self.run, dx);
-        check_all_finite::<M>(F, dx, Desc::<M>::DERIVATIVES)
+        self.refreshed(F, |inst| {
+            inst.model.state_derivatives(&inst.run, dx);
+            check_all_finite::<M>(F, dx, Desc::<M>::DERIVATIVES)
+        })
     }
 
     /// fmi2GetEventIndicators: these FMUs declare numberOfEventIndicators = 0.
@@ -140,18 +141,19 @@ impl<M: Model> Instance<M> {
     pub fn get_nominals(&mut self, x: &mut [f64]) -> CallResult {
         const F: &str = "fmi2GetNominalsOfContinuousStates";
         Self::check_states_length(F, "nx", x.len())?;
-        self.refresh(F)?;
-        self.model.state_nominals(x);
-        for (&n, &vr) in x.iter().zip(Desc::<M>::STATES) {
-            if !(n.is_finite() && n > 0.0) {
-                return Err(error(format!(
-                    "{F}: the nominal of {} is {}: the parameters admit no scale for it",
-                    name_of::<M>(vr),
-                    Short(n)
-                )));
+        self.refreshed(F, |inst| {
+            inst.model.state_nominals(x);
+            for (&n, &vr) in x.iter().zip(Desc::<M>::STATES) {
+                if !(n.is_finite() && n > 0.0) {
+                    return Err(error(format!(
+                        "{F}: the nominal of {} is {}: the parameters admit no scale for it",
+                        name_of::<M>(vr),
+                        Short(n)
+                    )));
+                }
             }
-        }
-        Ok(())
+            Ok(())
+        })
     }
 
     /// fmi2GetReal of the derivative of state `i`: the model's derivatives, computed
@@ -224,37 +226,38 @@ impl<M: Model> Instance<M> {
                 )));
             }
         }
-        self.refresh(F)?;
-        let (mut d_der, mut d_out) = ([0.0; MAX_STATES], [0.0; MAX_OUTPUTS]);
-        let n = Self::n_states();
-        self.model
-            .state_jacobian(
-                &self.run,
-                &dx[..n],
-                &du[..inputs.len()],
-                &mut d_der[..n],
-                &mut d_out[..outs.len()],
-            )
-            .map_err(|m| error(format!("{F}: {m}")))?;
-        for (out, &vr) in dv_unknown.iter_mut().zip(unknowns) {
-            let info = Self::lookup(BaseType::Real, vr, F)?;
-            let d = match info.derivative_of {
-                Some(i) => d_der[i],
-                None => outs
-                    .iter()
-                    .position(|&o| o == vr)
-                    .map_or(f64::NAN, |i| d_out[i]),
-            };
-            if !d.is_finite() {
-                return Err(error(format!(
-                    "{F}: the derivative of {} is {}, not a finite number",
-                    name_of::<M>(vr),
-                    Short(d)
-                )));
+        self.refreshed(F, |inst| {
+            let (mut d_der, mut d_out) = ([0.0; MAX_STATES], [0.0; MAX_OUTPUTS]);
+            let n = Self::n_states();
+            inst.model
+                .state_jacobian(
+                    &inst.run,
+                    &dx[..n],
+                    &du[..inputs.len()],
+                    &mut d_der[..n],
+                    &mut d_out[..outs.len()],
+                )
+                .map_err(|m| error(format!("{F}: {m}")))?;
+            for (out, &vr) in dv_unknown.iter_mut().zip(unknowns) {
+                let info = Self::lookup(BaseType::Real, vr, F)?;
+                let d = match info.derivative_of {
+                    Some(i) => d_der[i],
+                    None => outs
+                        .iter()
+                        .position(|&o| o == vr)
+                        .map_or(f64::NAN, |i| d_out[i]),
+                };
+                if !d.is_finite() {
+                    return Err(error(format!(
+                        "{F}: the derivative of {} is {}, not a finite number",
+                        name_of::<M>(vr),
+                        Short(d)
+                    )));
+                }
+                *out = d;
             }
-            *out = d;
-        }
-        Ok(())
+            Ok(())
+        })
     }
 }
 
