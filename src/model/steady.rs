@@ -142,7 +142,8 @@ pub fn evaluate<S: Scalar>(
         mu1,
         a,
         xbar,
-        theta,
+        sin_theta: sin_t,
+        cos_theta: cos_t,
         amp,
         sin_psi,
         cos_psi,
@@ -154,7 +155,6 @@ pub fn evaluate<S: Scalar>(
     let phi_v = phase_derivative(p, d, v);
     let x = xbar + amp * cos_psi;
     let x_dot = xbar_dot + amp_v * a * cos_psi - amp * sin_psi * (theta_dot - phi_v * a);
-    let (sin_t, cos_t) = theta.sin_cos();
     let com = s - cos_t * (mu2 * d.epsilon * r);
     let com_dot = v + theta_dot * sin_t * (mu2 * d.epsilon * r);
     let x1 = com - x * mu2;
@@ -177,13 +177,14 @@ pub fn evaluate<S: Scalar>(
 }
 
 /// What x and the rest of [`evaluate`] share: μ1, the fundamental acceleration a under
-/// the held torque, the mean offset x̄, the wheel angle θ, (17)'s amplitude, and the
-/// sine and cosine of θ − φ.
+/// the held torque, the mean offset x̄, the sine and cosine of the wheel angle θ,
+/// (17)'s amplitude, and the sine and cosine of θ − φ.
 struct Harmonic<S> {
     mu1: f64,
     a: S,
     xbar: S,
-    theta: S,
+    sin_theta: S,
+    cos_theta: S,
     amp: S,
     sin_psi: S,
     cos_psi: S,
@@ -210,7 +211,8 @@ fn harmonic<S: Scalar>(p: &Params, d: &Derived, held: S, v: S, s: S) -> Harmonic
         mu1,
         a,
         xbar,
-        theta,
+        sin_theta,
+        cos_theta,
         amp,
         sin_psi,
         cos_psi,
