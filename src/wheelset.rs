@@ -166,22 +166,6 @@ fn output_field(o: &AllOutputs, vr: u32) -> Option<f64> {
 }
 
 impl WheelsetBogie {
-    /// [`Model::do_step`] past its common case (the solver's kept step answering the
-    /// point): out of line, so that the common case stays a few comparisons (and builds
-    /// its torque itself: none is kept for it).
-    #[inline(never)]
-    fn step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure> {
-        let mut t = run.time;
-        let torque = self.torque(run);
-        // (do_step has asked the solver's `answer`.)
-        self.solver
-            .advance_unanswered(&self.p, &self.d, torque, run.rtol, &mut t, t_end)
-            .map_err(|e| StepFailure {
-                time: t,
-                message: e.to_string(),
-            })
-    }
-
     /// [`Model::output`] past its common read: any output of any solver.
     #[inline(never)]
     fn output_of(&self, run: &Run, vr: u32) -> f64 {
@@ -284,9 +268,18 @@ impl Model for WheelsetBogie {
         }
     }
 
+    // Out of line, so that the layer's common step (`answers`) stays a few comparisons.
+    #[inline(never)]
     fn do_step(&mut self, run: &Run, t_end: f64) -> Result<(), StepFailure> {
+        let mut t = run.time;
+        let torque = self.torque(run);
         // (The layer has asked `answers`.)
-        self.step(run, t_end)
+        self.solver
+            .advance_unanswered(&self.p, &self.d, torque, run.rtol, &mut t, t_end)
+            .map_err(|e| StepFailure {
+                time: t,
+                message: e.to_string(),
+            })
     }
 
     #[inline(always)]
@@ -297,9 +290,8 @@ impl Model for WheelsetBogie {
             return false;
         }
         let torque = Torque {
-            value: self.v.M,
             rate: 0.0,
-            t0: run.time,
+            ..self.torque(run)
         };
         self.solver.answer(torque, run.rtol, run.time, t_end)
     }
