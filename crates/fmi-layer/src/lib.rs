@@ -707,19 +707,29 @@ impl<M: Model> Instance<M> {
         // first such value on out of line. One value (a master reading each signal
         // with its own call) without the loop.
         if let ([vr], [out]) = (vrs, &mut *values) {
-            let x = match M::Variables::lookup(BaseType::Real, *vr) {
-                Some(info) if info.causality == vars::Causality::Output => {
-                    self.model.output(&self.run, *vr)
+            return match self.served_output(*vr) {
+                Some(x) => {
+                    *out = x;
+                    Ok(())
                 }
-                _ => f64::NAN,
+                None => self.get_real_in_run(vrs, values),
             };
-            if x.is_finite() {
-                *out = x;
-                return Ok(());
-            }
-            return self.get_real_in_run(vrs, values);
         }
         self.get_real_outputs(vrs, values)
+    }
+
+    /// Output `vr` computed now, if `vr` is an output and its value is finite: what the
+    /// hot path of a run serves. `None` sends the read to the full path (not an output,
+    /// or, behind the model's own checks, not finite: never served with fmi2OK).
+    #[inline(always)]
+    fn served_output(&self, vr: u32) -> Option<f64> {
+        match M::Variables::lookup(BaseType::Real, vr) {
+            Some(info) if info.causality == vars::Causality::Output => {
+                let x = self.model.output(&self.run, vr);
+                x.is_finite().then_some(x)
+            }
+            _ => None,
+        }
     }
 
     /// [`Instance::get_real`] in a run, for several values (out of line, so that the
@@ -727,21 +737,11 @@ impl<M: Model> Instance<M> {
     #[inline(never)]
     fn get_real_outputs(&mut self, vrs: &[u32], values: &mut [f64]) -> CallResult {
         for (i, (out, &vr)) in values.iter_mut().zip(vrs).enumerate() {
-            let is_output = matches!(
-                M::Variables::lookup(BaseType::Real, vr),
-                Some(info) if info.causality == vars::Causality::Output
-            );
-            let x = if is_output {
-                self.model.output(&self.run, vr)
-            } else {
-                f64::NAN
-            };
-            if !(is_output && x.is_finite()) {
-                // Not an output, or (behind the model's own checks) one that is not
-                // finite, never served with fmi2OK: from this value on, the full path.
-                return self.get_real_in_run(&vrs[i..], &mut values[i..]);
+            match self.served_output(vr) {
+                Some(x) => *out = x,
+                // From this value on, the full path.
+                None => return self.get_real_in_run(&vrs[i..], &mut values[i..]),
             }
-            *out = x;
         }
         Ok(())
     }
