@@ -334,10 +334,6 @@ impl Solver {
     /// See [`Solve::answer`].
     #[inline(always)]
     pub fn answer(&mut self, torque: Torque, rtol: f64, t: f64, t_end: f64) -> bool {
-        // The exact solver's first (the common step of the common solver).
-        if let Solver::Exact(s) = self {
-            return s.answer(torque, rtol, t, t_end);
-        }
         each!(self, s => s.answer(torque, rtol, t, t_end))
     }
 
